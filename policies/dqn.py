@@ -3,12 +3,16 @@
 Senses only the robot's 8-entry observation (paper eq. 1); `state` is ignored. By default it
 loads the shipped checkpoint of the paper protocol, seed 0 (`policies/checkpoints/paper-s0/`,
 made by `marl-nav train --preset paper --seed 0 --out runs/paper-s0`, see docs/training.md).
+Given a run directory it loads the selected snapshot `best_model.pt` (the weights that played
+best on held-out training episodes, `marl_nav.rl.selection`) when the run has one, else the
+final weights `model.pt`; name the file to pick one.
 
 ```python
 from policies.dqn import DQNPlanner
 
 planner = DQNPlanner()                       # shipped paper checkpoint
-planner = DQNPlanner("runs/paper-s0/model.pt")  # or any model.pt / checkpoint.pt / run directory
+planner = DQNPlanner("runs/paper-s0")           # a run directory: its best_model.pt, else model.pt
+planner = DQNPlanner("runs/paper-s0/model.pt")  # or any model.pt / best_model.pt / checkpoint.pt
 actions = planner.act_batch(observations)   # (B, 8) -> (B,) int64, for batched evaluation
 ```
 """
@@ -24,7 +28,7 @@ from marl_nav.evaluate import single_threaded_torch
 from policies.planner import Planner
 
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
-DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "paper-s0" / "model.pt"
+DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "paper-s0"
 
 
 class DQNPlanner(Planner):
@@ -34,10 +38,11 @@ class DQNPlanner(Planner):
 
     def __init__(self, checkpoint: str | Path | None = None):
         from marl_nav.rl.checkpoint import MODEL, load_model
+        from marl_nav.rl.selection import BEST_MODEL
 
         path = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
         if path.is_dir():
-            path = path / MODEL
+            path = path / BEST_MODEL if (path / BEST_MODEL).is_file() else path / MODEL
         self.checkpoint = path
         self.net = load_model(path)
 

@@ -58,7 +58,15 @@ def run(args) -> int:
         f"episodes {summary['episodes']}, env steps {summary['env_steps']}, "
         f"wall {summary['wall_seconds']:.1f} s, success (last 100) {summary['success_last_100']:.0%}"
     )
-    for name, r in summary["evaluation"].items():
-        steps = f"mean steps {r['mean_steps']:.1f}" if r["successes"] else "no success"
-        print(f"  greedy on {name}: {r['successes']}/{r['episodes']} successes, {steps}")
+    selected = summary.get("selection") or {}
+    if selected:
+        print(
+            f"selected snapshot: episode {selected['best_episode']} "
+            f"(validation success {selected['best_val_success']:.0%} on {selected['validation_episodes']} "
+            f"held-out training episodes) -> {out / 'best_model.pt'}"
+        )
+    for label, evaluation in (("final weights", summary["evaluation"]), ("selected", summary["evaluation_best"])):
+        for name, r in evaluation.items():
+            steps = f"mean steps {r['mean_steps']:.1f}" if r["successes"] else "no success"
+            print(f"  greedy on {name} ({label}): {r['successes']}/{r['episodes']} successes, {steps}")
     return 0

@@ -152,8 +152,11 @@ def _load_buffer_state(buffer, state: dict) -> None:
     buffer.sampler._min_tree[index] = trees[1]
 
 
-def save_checkpoint(out, cfg, q_net, loss_fn, optimizer, buffer, env, epsilon, counters, wall_seconds) -> None:
-    """Write checkpoint.pt and model.pt into the run directory `out`, each atomically."""
+def save_checkpoint(
+    out, cfg, q_net, loss_fn, optimizer, buffer, env, epsilon, counters, wall_seconds, selection=None
+) -> None:
+    """Write checkpoint.pt and model.pt into the run directory `out`, each atomically
+    (`selection`: the state of `marl_nav.rl.selection.Selection`, kept for a resume)."""
     out = Path(out)
     np_state = np.random.get_state()
     state = {
@@ -171,6 +174,7 @@ def save_checkpoint(out, cfg, q_net, loss_fn, optimizer, buffer, env, epsilon, c
             "numpy": [np_state[0], torch.from_numpy(np_state[1].astype(np.int64)), *np_state[2:]],
         },
         "model": model_payload(q_net, cfg),
+        "selection": selection or {},
     }
     atomic_torch_save(state, out / CHECKPOINT)
     atomic_torch_save(state["model"], out / MODEL)

@@ -72,6 +72,12 @@ class TrainConfig:
     checkpoint_every: int = _param(500, "write a checkpoint every this many episodes (and at the end)")
     eval_episodes: int = _param(100, "greedy evaluation episodes per test map at the end (0: skip)")
     eval_scenarios: tuple[str, ...] = _param(("A", "B", "C", "D"), "test maps of the final greedy evaluation")
+    select_every: int = _param(
+        100,
+        "every this many episodes (and at the last) play the greedy network on held-out training episodes;"
+        " the best snapshot is kept as best_model.pt (0: off; training itself is unchanged)",
+    )
+    select_episodes: int = _param(200, "validation episodes per selection evaluation (seeds 2,000,000 + i)")
     threads: int = _param(1, "torch CPU threads (1: reproducible and fastest for this small MLP)")
 
     def __post_init__(self):
@@ -103,6 +109,8 @@ class TrainConfig:
             "num_envs": (self.num_envs >= 1, ">= 1"),
             "checkpoint_every": (self.checkpoint_every >= 1, ">= 1"),
             "eval_episodes": (self.eval_episodes >= 0, ">= 0"),
+            "select_every": (self.select_every >= 0, ">= 0"),
+            "select_episodes": (self.select_episodes >= 1, ">= 1"),
             "threads": (self.threads >= 1, ">= 1"),
         }
         for name, (ok, allowed) in checks.items():

@@ -29,6 +29,7 @@ from marl_nav import core
 from marl_nav.rl import checkpoint as ckpt
 from marl_nav.rl import factories as F
 from marl_nav.rl.config import TrainConfig
+from marl_nav.rl.selection import Selection
 
 LOG_COLUMNS = ["episode", "return", "steps", "success", "collision", "timeout", "epsilon", "mean_loss", "env_steps"]
 COLLISIONS = np.array([int(o) for o in core.COLLISIONS])
@@ -100,6 +101,9 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
         log.rows = EpisodeLog.read(out / "log.csv")[: counters["episode"]]
     else:
         ckpt.atomic_write_bytes(out / "config.json", cfg.to_json().encode())
+    selection = Selection(
+        out, scenario, cfg.select_every, cfg.select_episodes, state.get("selection") if resume else None
+    )
     exploration.eps.fill_(schedule.value)
     collector = F.make_collector(env, policy, cfg)
     if resume:
@@ -108,7 +112,17 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     def save_checkpoint() -> None:
         log.flush()
         ckpt.save_checkpoint(
-            out, cfg, q_net, loss_fn, optimizer, buffer, env, schedule.value, counters, wall_before + elapsed()
+            out,
+            cfg,
+            q_net,
+            loss_fn,
+            optimizer,
+            buffer,
+            env,
+            schedule.value,
+            counters,
+            wall_before + elapsed(),
+            selection.state_dict(),
         )
 
     # per-env accumulators of the running episode
@@ -188,6 +202,8 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
             bar.update(1)
             if counters["episode"] % 100 == 0:  # wall clock is kept out of log.csv, which must reproduce
                 timeline.append([counters["episode"], counters["env_steps"], round(wall_before + elapsed(), 2)])
+            if selection.due(counters["episode"], last=counters["episode"] >= cfg.episodes):
+                selection.evaluate(q_net, cfg, counters["episode"], counters["env_steps"])
             if counters["episode"] % cfg.checkpoint_every == 0 or counters["episode"] >= cfg.episodes:
                 save_checkpoint()
             if counters["episode"] >= cfg.episodes:
@@ -202,6 +218,8 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
         if counters["episode"] >= cfg.episodes:
             break
         if cfg.max_env_steps and counters["env_steps"] >= cfg.max_env_steps:
+            if selection.every and (not selection.rows or selection.rows[-1]["episode"] != counters["episode"]):
+                selection.evaluate(q_net, cfg, counters["episode"], counters["env_steps"])
             save_checkpoint()
             break
     bar.close()
@@ -215,6 +233,11 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     log.flush()
     plots.training_figures(log.rows, out)
     evaluation = evaluate_greedy(q_net, cfg) if cfg.eval_episodes else {}
+    best_evaluation = {}
+    if cfg.eval_episodes and selection.best_payload is not None:
+        from marl_nav.rl.checkpoint import load_model
+
+        best_evaluation = evaluate_greedy(load_model(out / "best_model.pt"), cfg)
     summary = {
         "episodes": counters["episode"],
         "env_steps": counters["env_steps"],
@@ -222,7 +245,9 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
         "wall_seconds": round(wall, 2),  # the training loop, all sessions of a resumed run
         "cpu_seconds": round(cpu, 2),  # CPU time of the training loop in this process
         "success_last_100": float(np.mean([r["success"] for r in log.rows[-100:]])) if log.rows else math.nan,
-        "evaluation": evaluation,
+        "evaluation": evaluation,  # the final weights (model.pt)
+        "selection": selection.summary(),
+        "evaluation_best": best_evaluation,  # the selected weights (best_model.pt)
         "timeline": timeline,
     }
     ckpt.atomic_write_bytes(out / "summary.json", json.dumps(summary, indent=2).encode())
@@ -244,6 +269,6 @@ def evaluate_greedy(q_net: torch.nn.Module, cfg: TrainConfig) -> dict:
             "episodes": int(len(success)),
             "successes": int(success.sum()),
             "success_rate": float(success.mean()),
-            "mean_steps": float(episodes.steps[success].mean()) if success.any() else math.nan,
+            "mean_steps": float(episodes.steps[success].mean()) if success.any() else None,  # strict JSON
         }
     return results

@@ -1,0 +1,125 @@
+"""Which weights a run ships: the snapshot that plays best on held-out training episodes.
+
+A DQN's greedy policy swings from one snapshot to the next (the paper protocol has no target
+network), so the final weights are a lottery. Every `select_every` episodes, and at the last one,
+the training loop hands the Q-network to `Selection.evaluate`, which plays it greedily (no
+exploration) on `select_episodes` episodes of the *training* scenario with the validation seeds
+2_000_000 + i. Those are disjoint from the test seeds 1_000_000 + i of `marl-nav compare` and
+`reproduce` (and, with probability 1 - 1e-14, from the training episodes, which NavEnv draws in
+[0, 2**62)), so the choice never sees a test episode.
+
+The snapshot with the highest validation success (ties: the earlier one) is written to
+`best_model.pt`, and each evaluation is a row of `selection.csv` (episode, env_steps,
+val_success, val_mean_steps, best). The evaluation draws no random numbers of the training run:
+with or without selection a run has the same log, curve and final weights (tested).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from marl_nav import core
+from marl_nav.scenario import Scenario
+
+BEST_MODEL, SELECTION_LOG = "best_model.pt", "selection.csv"
+VALIDATION_SEED_BASE = 2_000_000  # above every test seed (1_000_000 + i, i < 1_000_000)
+COLUMNS = ["episode", "env_steps", "val_success", "val_mean_steps", "best"]
+
+
+def validation_seeds(n: int) -> np.ndarray:
+    """The frozen validation seeds: 2_000_000, 2_000_001, ..., 2_000_000 + n - 1."""
+    if n < 1:
+        raise ValueError(f"validation episodes must be >= 1, got {n}")
+    return VALIDATION_SEED_BASE + np.arange(n, dtype=np.int64)
+
+
+def greedy_success(q_net: torch.nn.Module, scenario: Scenario, seeds: np.ndarray) -> tuple[float, float]:
+    """Greedy success rate on `seeds` of `scenario`, and the mean steps of the successes (nan if none)."""
+    from marl_nav.evaluate import run_batched_episodes
+    from policies.dqn import DQNPlanner
+
+    episodes = run_batched_episodes(scenario, DQNPlanner.from_network(q_net), seeds)
+    success = episodes.outcome == core.Outcome.SUCCESS
+    return float(success.mean()), float(episodes.steps[success].mean()) if success.any() else math.nan
+
+
+class Selection:
+    """Periodic validation of the greedy Q-network; keeps the best snapshot in `best_model.pt`."""
+
+    def __init__(self, out: Path, scenario: Scenario, every: int, episodes: int, state: dict | None = None):
+        self.out, self.scenario, self.every = Path(out), scenario, every
+        self.seeds = validation_seeds(episodes) if every else None
+        self.rows: list[dict] = []
+        self.best_success, self.best_episode, self.best_payload = -1.0, -1, None
+        if state:
+            self.rows = list(state["rows"])
+            self.best_success, self.best_episode = float(state["best_success"]), int(state["best_episode"])
+            self.best_payload = state["best_model"]
+            if self.best_payload is not None:  # the file may hold a snapshot from after the checkpoint
+                self._write_best()
+
+    def due(self, episode: int, last: bool) -> bool:
+        return bool(self.every) and (episode % self.every == 0 or last)
+
+    def evaluate(self, q_net: torch.nn.Module, cfg, episode: int, env_steps: int) -> dict:
+        """Validate the current weights; write best_model.pt if they beat every earlier snapshot."""
+        from marl_nav.rl.checkpoint import model_payload
+
+        was_training = q_net.training
+        q_net.eval()
+        success, mean_steps = greedy_success(q_net, self.scenario, self.seeds)
+        q_net.train(was_training)
+        best = success > self.best_success
+        if best:
+            self.best_success, self.best_episode = success, episode
+            self.best_payload = dict(model_payload(q_net, cfg), episode=episode, val_success=success)
+            self._write_best()
+        row = {
+            "episode": episode,
+            "env_steps": env_steps,
+            "val_success": round(success, 6),
+            "val_mean_steps": round(mean_steps, 3) if not math.isnan(mean_steps) else "",
+            "best": int(best),
+        }
+        self.rows.append(row)
+        self._write_log()
+        return row
+
+    def _write_best(self) -> None:
+        from marl_nav.rl.checkpoint import atomic_torch_save
+
+        atomic_torch_save(self.best_payload, self.out / BEST_MODEL)
+
+    def _write_log(self) -> None:
+        from marl_nav.rl.checkpoint import atomic_write_bytes
+
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(self.rows)
+        atomic_write_bytes(self.out / SELECTION_LOG, buf.getvalue().encode())
+
+    def state_dict(self) -> dict:
+        """What a checkpoint keeps, so that a resumed run selects as an uninterrupted one."""
+        return {
+            "rows": list(self.rows),
+            "best_success": self.best_success,
+            "best_episode": self.best_episode,
+            "best_model": self.best_payload,
+        }
+
+    def summary(self) -> dict:
+        if not self.rows:
+            return {}
+        return {
+            "best_episode": self.best_episode,
+            "best_val_success": self.best_success,
+            "validation_episodes": int(len(self.seeds)),
+            "evaluations": len(self.rows),
+        }
