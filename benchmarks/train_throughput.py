@@ -30,6 +30,7 @@ import os
 import statistics
 import tempfile
 import time
+from dataclasses import replace
 
 import numpy as np
 import torch
@@ -41,13 +42,56 @@ from marl_nav.rl.config import preset
 TARGET_VS_SB3, TARGET_VS_PLAIN = 2.0, 0.8
 
 
-def run_torchrl(n_steps: int, seed: int) -> tuple[int, float, float]:
+FIRST_UPDATE: list[tuple[float, float]] = []  # (wall, CPU) seconds of each torchrl run's first gradient step
+
+
+def _timing_first_update(make_update):
+    """`F.make_update` whose update records how long its first call took (with compile: the compiling)."""
+
+    def make(*args, **kwargs):
+        update = make_update(*args, **kwargs)
+        first = [True]
+
+        def timed(sample):
+            if not first[0]:
+                return update(sample)
+            first[0] = False
+            wall, cpu = time.perf_counter(), time.process_time()
+            out = update(sample)
+            FIRST_UPDATE.append((time.perf_counter() - wall, time.process_time() - cpu))
+            return out
+
+        return timed
+
+    return make
+
+
+def run_torchrl(n_steps: int, seed: int, compile: bool = True) -> tuple[int, float, float]:
+    from marl_nav.rl import factories
     from marl_nav.rl.train import train
 
-    cfg = preset("paper", seed=seed, episodes=10**9, max_env_steps=n_steps, eval_episodes=0, checkpoint_every=10**9)
-    with tempfile.TemporaryDirectory() as out:
-        summary = train(cfg, out, progress=False)
+    cfg = preset(
+        "paper",
+        seed=seed,
+        episodes=10**9,
+        max_env_steps=n_steps,
+        eval_episodes=0,
+        checkpoint_every=10**9,
+        select_every=0,
+        compile=compile,
+    )
+    make_update = factories.make_update
+    factories.make_update = _timing_first_update(make_update)
+    try:
+        with tempfile.TemporaryDirectory() as out:
+            summary = train(cfg, out, progress=False)
+    finally:
+        factories.make_update = make_update
     return summary["env_steps"], summary["wall_seconds"], summary["cpu_seconds"]
+
+
+def run_torchrl_eager(n_steps: int, seed: int) -> tuple[int, float, float]:
+    return run_torchrl(n_steps, seed, compile=False)
 
 
 def run_sb3(n_steps: int, seed: int) -> tuple[int, float, float]:
@@ -125,7 +169,7 @@ def run_plain(n_steps: int, seed: int) -> tuple[int, float, float]:
     return n_steps, time.perf_counter() - start, time.process_time() - cpu
 
 
-CONTENDERS = {"torchrl": run_torchrl, "sb3": run_sb3, "plain": run_plain}
+CONTENDERS = {"torchrl": run_torchrl, "eager": run_torchrl_eager, "sb3": run_sb3, "plain": run_plain}
 
 
 def breakdown(n: int = 1000) -> dict[str, float]:
@@ -141,27 +185,28 @@ def breakdown(n: int = 1000) -> dict[str, float]:
     optimizer = F.make_optimizer(cfg, loss_fn)
     collector = F.make_collector(env, policy, cfg)
     batches = iter(collector)
-
-    def update():
-        loss = loss_fn(buffer.sample())["loss"]
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-
     data = next(batches)
+    for _ in range(cfg.batch_size):
+        F.store(buffer, F.robot_transitions(data))
+    eager = F.make_update(replace(cfg, compile=False), loss_fn, optimizer)
+    compiled = F.make_update(cfg, loss_fn, optimizer)
+    compiled(buffer.sample())  # compiles
+    samples = [buffer.sample() for _ in range(n)]
     pieces = {
-        "collector step (policy + env + bookkeeping)": lambda: next(batches),
-        "policy forward alone": lambda: policy(data[:, 0].clone()),
-        "replay extend (1 transition)": lambda: buffer.extend(F.robot_transitions(data).reshape(-1)),
-        "replay sample (32)": buffer.sample,
-        "DQNLoss + backward + Adam step": update,
+        "collector step (policy + env + bookkeeping)": lambda i: next(batches),
+        "policy forward alone": lambda i: policy(data[:, 0].clone()),
+        "robot_transitions (1 step)": lambda i: F.robot_transitions(data),
+        "replay store (1 transition)": lambda i: F.store(buffer, F.robot_transitions(data)),
+        "replay sample (32)": lambda i: buffer.sample(),
+        "DQNLoss + backward + Adam, eager": lambda i: eager(samples[i]),
+        "DQNLoss + backward + Adam, compiled": lambda i: compiled(samples[i]),
     }
     out = {}
     for name, fn in pieces.items():
-        fn()
+        fn(0)
         cpu = time.process_time()
-        for _ in range(n):
-            fn()
+        for i in range(n):
+            fn(i)
         out[name] = 1000 * (time.process_time() - cpu) / n
     collector.shutdown()
     return out
@@ -169,7 +214,7 @@ def breakdown(n: int = 1000) -> dict[str, float]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--steps", type=int, default=2000, help="env steps per run (default 2000)")
+    parser.add_argument("--steps", type=int, default=3000, help="env steps per run (default 3000)")
     parser.add_argument("--runs", type=int, default=3, help="interleaved runs per contender (default 3)")
     parser.add_argument("--only", nargs="+", choices=list(CONTENDERS), default=list(CONTENDERS))
     parser.add_argument("--breakdown", action="store_true", help="also time each piece of the TorchRL loop")
@@ -181,23 +226,46 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {name:45s} {ms:6.2f}")
     print(f"load average {os.getloadavg()[0]:.2f} (cores {os.cpu_count()}), {args.runs} runs x {args.steps} env steps")
     rates: dict[str, dict[str, list[float]]] = {name: {"wall": [], "cpu": []} for name in args.only}
+    compile_times: list[tuple[float, float]] = []
     for run in range(args.runs):
         for name in args.only:
             steps, wall, cpu = CONTENDERS[name](args.steps, seed=run)
+            note = ""
+            if name == "torchrl":
+                # the rate of the loop itself: the first gradient step's compiling is reported apart
+                first_wall, first_cpu = FIRST_UPDATE[-1]
+                compile_times.append((first_wall, first_cpu))
+                rates.setdefault("torchrl+compile", {"wall": [], "cpu": []})
+                rates["torchrl+compile"]["wall"].append(steps / wall)
+                rates["torchrl+compile"]["cpu"].append(steps / cpu)
+                note = f" (with its {first_cpu:.1f} CPU s first update: {steps / cpu:.0f} per CPU s)"
+                wall, cpu = wall - first_wall, cpu - first_cpu
             rates[name]["wall"].append(steps / wall)
             rates[name]["cpu"].append(steps / cpu)
-            print(f"  run {run} {name:8s} {steps / wall:8.0f} steps/s wall, {steps / cpu:8.0f} per CPU s", flush=True)
+            print(
+                f"  run {run} {name:8s} {steps / wall:8.0f} steps/s wall, {steps / cpu:8.0f} per CPU s{note}",
+                flush=True,
+            )
     med = {name: {k: statistics.median(v) for k, v in r.items()} for name, r in rates.items()}
-    print(f"\n{'loop':8s} {'steps/s (wall)':>15s} {'steps/CPU s':>12s}")
+    print(f"\n{'loop':16s} {'steps/s (wall)':>15s} {'steps/CPU s':>12s}")
     for name, m in med.items():
-        print(f"{name:8s} {m['wall']:15.0f} {m['cpu']:12.0f}")
-    if "torchrl" in med:
+        print(f"{name:16s} {m['wall']:15.0f} {m['cpu']:12.0f}")
+    if compile_times:
+        walls, cpus = zip(*compile_times, strict=True)
+        print(
+            f"torchrl first gradient step (compiling): median {statistics.median(walls):.1f} s wall, "
+            f"{statistics.median(cpus):.1f} CPU s (each run starts from a fresh dynamo cache; "
+            "inductor's on-disk cache is warm after the first run)"
+        )
+    for ours in ("torchrl", "torchrl+compile", "eager"):
+        if ours not in med:
+            continue
         for peer, target in (("sb3", TARGET_VS_SB3), ("plain", TARGET_VS_PLAIN)):
             if peer in med:
-                wall = med["torchrl"]["wall"] / med[peer]["wall"]
-                cpu = med["torchrl"]["cpu"] / med[peer]["cpu"]
+                wall = med[ours]["wall"] / med[peer]["wall"]
+                cpu = med[ours]["cpu"] / med[peer]["cpu"]
                 verdict = "met" if cpu >= target else "NOT met"
-                print(f"torchrl / {peer}: {wall:.2f}x wall, {cpu:.2f}x CPU (target >= {target}x: {verdict})")
+                print(f"{ours} / {peer}: {wall:.2f}x wall, {cpu:.2f}x CPU (target >= {target}x: {verdict})")
     print(f"load average {os.getloadavg()[0]:.2f} at the end")
     return 0
 

@@ -79,6 +79,11 @@ class TrainConfig:
     )
     select_episodes: int = _param(200, "validation episodes per selection evaluation (seeds 2,000,000 + i)")
     threads: int = _param(1, "torch CPU threads (1: reproducible and fastest for this small MLP)")
+    compile: bool = _param(
+        True,
+        "torch.compile the gradient step (DQNLoss forward and the Adam step): ~2x faster updates after a few"
+        " seconds of compiling; numerics differ from eager in the last bits (see docs/performance.md)",
+    )
 
     def __post_init__(self):
         checks = {

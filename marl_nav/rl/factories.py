@@ -9,6 +9,7 @@ sequence through a scripted `TensorDictModule` reading ("obstacle", "observation
 from __future__ import annotations
 
 import torch
+from tensordict import TensorDict
 from tensordict.nn import TensorDictSequential
 from torch import nn
 from torchrl.collectors import Collector
@@ -23,7 +24,7 @@ from torchrl.modules import MLP, EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
 from marl_nav.rl.config import TrainConfig
-from marl_nav.rl.modules import obstacle_module
+from marl_nav.rl.modules import direct_writes, obstacle_module
 from marl_nav.scenario import Scenario, load_scenario
 
 ROBOT, OBSTACLE = "robot", "obstacle"
@@ -40,10 +41,15 @@ def robot_transitions(data):
     """The robot's part of collected data [*B, T], its agent dim (of size 1) dropped:
     ("robot", "observation") [*B, T, 8], ("robot", "action") [*B, T], ("next", "robot", "done") [*B, T, 1]...
     (the layout TorchRL's MultiStepTransform expects: time last, then the done's singleton)."""
-    out = data.select(*TRANSITION_KEYS)
-    out[ROBOT] = out[ROBOT].squeeze(-1)
-    out["next", ROBOT] = out["next", ROBOT].squeeze(-1)
-    return out
+    # Built with TensorDict._new_unsafe from views of the collected tensors (the replay buffer
+    # copies them): `data.select(...)` and two nested squeezes cost several times more at B = 1.
+    new, shape, device = TensorDict._new_unsafe, data.batch_size, data.device
+    agent = len(shape)  # the robot group's agent dim, right after the batch and time dims
+    robot, nxt = data.get(ROBOT), data.get("next").get(ROBOT)
+    now = {"observation": robot.get("observation").squeeze(agent), "action": robot.get("action").squeeze(agent)}
+    later = {key: nxt.get(key).squeeze(agent) for key in ("observation", "reward", "done", "terminated")}
+    nested = new({ROBOT: new(later, batch_size=shape, device=device)}, batch_size=shape, device=device)
+    return new({ROBOT: new(now, batch_size=shape, device=device), "next": nested}, batch_size=shape, device=device)
 
 
 def make_scenario(cfg: TrainConfig, name: str | None = None) -> Scenario:
@@ -105,7 +111,8 @@ def make_obstacle_module(scenario: Scenario, policy: str = ""):
 
 def make_policy(actor: QValueActor, exploration: EGreedyModule, obstacles=None) -> TensorDictSequential:
     """One policy sequence for the whole env: robot Q-actor, its epsilon-greedy, the obstacles."""
-    return TensorDictSequential(actor, exploration, *([obstacles] if obstacles is not None else []))
+    policy = TensorDictSequential(actor, exploration, *([obstacles] if obstacles is not None else []))
+    return direct_writes(policy)  # same outputs, without tensordict's per-key write overhead
 
 
 class EpsilonSchedule:
@@ -163,6 +170,19 @@ def make_replay_buffer(cfg: TrainConfig) -> TensorDictReplayBuffer:
     return TensorDictReplayBuffer(**kwargs)
 
 
+def store(buffer: TensorDictReplayBuffer, transitions) -> None:
+    """Write transitions [*B, T] into the replay buffer, in order.
+
+    A single transition of a uniform buffer goes through `add`, which writes the same row at the
+    same cursor as `extend` of a batch of one for about half the per-call cost (B = 1, the paper).
+    """
+    flat = transitions.reshape(-1)
+    if flat.numel() == 1 and not isinstance(buffer, TensorDictPrioritizedReplayBuffer):
+        buffer.add(flat[0])
+    else:
+        buffer.extend(flat)
+
+
 def make_multistep(cfg: TrainConfig) -> MultiStepTransform | None:
     """n-step returns with TorchRL's MultiStepTransform (None for the paper's one-step target).
 
@@ -199,8 +219,49 @@ def make_optimizer(cfg: TrainConfig, loss: DQNLoss) -> torch.optim.Adam:
     return torch.optim.Adam(loss.parameters(), lr=cfg.lr)
 
 
+def make_update(cfg: TrainConfig, loss: DQNLoss, optimizer: torch.optim.Optimizer):
+    """One gradient step on a sampled mini-batch: DQNLoss, backward, Adam step; returns the loss (0-dim).
+
+    With `cfg.compile`, the loss module's forward and the optimizer's step are `torch.compile`d
+    apart (backward runs the graph AOTAutograd derived from the compiled forward). Compiling
+    the whole step instead breaks the graph at `zero_grad` and `backward` and measured slower.
+    The first call compiles (a few seconds); `loss` and `optimizer` stay the objects that are
+    checkpointed (the compiled wrappers only call them).
+    """
+    loss_call, optimizer_step = loss, optimizer.step
+    if cfg.compile:
+        # Dynamo's code cache outlives a run: each new run's modules recompile the same code
+        # objects, and past torch._dynamo.config.recompile_limit it would silently fall back to
+        # eager (other numerics) in the middle of a run. A fresh cache per run keeps every run
+        # of a process (tests, benchmarks) identical to a run in its own process.
+        torch._dynamo.reset()
+        loss_call, optimizer_step = torch.compile(loss), torch.compile(optimizer.step)
+
+    def update(sample):
+        optimizer.zero_grad(set_to_none=True)
+        value = loss_call(sample)["loss"]
+        value.backward()
+        optimizer_step()
+        return value.detach()
+
+    return update
+
+
 def make_collector(env, policy, cfg: TrainConfig) -> Collector:
-    """Steps every env once per batch; the training loop stops it after `episodes` episodes."""
+    """Steps every env once per batch; the training loop stops it after `episodes` episodes.
+
+    Set for a one-step batch: no trajectory ids (nothing reads them); no preallocated rollout
+    buffer, so each batch is a fresh stack of the step and needs no defensive clone
+    (`return_same_td`); the loop keeps nothing of a batch past its iteration but what the
+    replay buffer copied.
+    """
     return Collector(
-        env, policy, frames_per_batch=env.batch_size.numel(), total_frames=-1, auto_register_policy_transforms=False
+        env,
+        policy,
+        frames_per_batch=env.batch_size.numel(),
+        total_frames=-1,
+        auto_register_policy_transforms=False,
+        track_traj_ids=False,
+        use_buffers=False,
+        return_same_td=True,
     )

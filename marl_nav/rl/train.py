@@ -85,6 +85,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     loss_fn = F.make_loss(cfg, actor)
     target_updater = F.make_target_updater(cfg, loss_fn)
     optimizer = F.make_optimizer(cfg, loss_fn)
+    update = F.make_update(cfg, loss_fn, optimizer)  # compiled with cfg.compile
     buffer = F.make_replay_buffer(cfg)
     multistep = F.make_multistep(cfg)
     schedule = F.EpsilonSchedule(cfg.eps_start, cfg.eps_decay, cfg.eps_min)
@@ -151,7 +152,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
         if multistep is not None:
             transitions = F.multistep_returns(multistep, transitions)  # [n_envs, T], rewritten
         if transitions is not None and transitions.numel():  # multistep holds the first n - 1 back
-            buffer.extend(transitions.reshape(-1))
+            F.store(buffer, transitions)
 
         # --- learning: `updates_per_step` gradient steps per env step once the buffer is warm ---
         if len(buffer) >= max(cfg.learning_starts, cfg.batch_size):
@@ -159,10 +160,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
             while counters["update_credit"] >= 1.0:
                 counters["update_credit"] -= 1.0
                 sample = buffer.sample()
-                loss = loss_fn(sample)["loss"]
-                optimizer.zero_grad()
-                loss.backward()
-                optimizer.step()
+                loss = update(sample)
                 if target_updater is not None:
                     target_updater.step()
                 if cfg.prioritized:

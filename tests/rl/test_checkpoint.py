@@ -44,7 +44,7 @@ def room_config(room, **kw):
 
 @pytest.fixture(scope="module")
 def full_run(room, tmp_path_factory):
-    """An uninterrupted 40-episode run (checkpoints at 20 and 40)."""
+    """An uninterrupted 40-episode run (checkpoints at 20 and 40), with the default compiled update."""
     out = tmp_path_factory.mktemp("full")
     train(room_config(room), out, progress=False)
     return out
@@ -127,6 +127,7 @@ def test_prioritized_batched_run_resumes_with_its_priorities(room, tmp_path):
         target_update=10,
         eval_episodes=0,
         checkpoint_every=30,
+        compile=False,
     )
     train(replace(cfg, episodes=30), tmp_path, progress=False)
     state = torch.load(tmp_path / ckpt.CHECKPOINT, weights_only=True)  # no pickled C++ trees inside

@@ -451,3 +451,36 @@ def test_a_scenario_without_dynamic_obstacles_has_no_obstacle_group():
         assert keys == set(getattr(wrapped, name).keys(True, True)) and not any(k[0] == "obstacle" for k in keys)
     data = env.rollout(30, make_policy(TableActor(action_table(2, 30)), obstacle=None), break_when_any_done=False)
     assert data["next", "done"].any()
+
+
+@pytest.mark.parametrize("n_envs", [1, 3])
+def test_replay_writes_equal_their_plain_definition(n_envs):
+    """robot_transitions and store (the training loop's fast paths) write what select + squeeze +
+    extend would: the same rows, keys, shapes and dtypes, at the same cursor."""
+    from marl_nav.rl.config import preset
+
+    with warnings.catch_warnings():  # importing torchrl.collectors warns about its own weight updaters
+        warnings.simplefilter("ignore", DeprecationWarning)
+        from marl_nav.rl import factories as F
+
+    cfg = preset("paper", scenario="B", num_envs=n_envs)
+    env = F.make_env(cfg, seed=0)
+    policy = F.make_policy(F.make_model(cfg, env), F.make_exploration(cfg, env), F.make_obstacle_module(env.scenario))
+    collector = F.make_collector(env, policy, cfg)
+    plain, fast = F.make_replay_buffer(cfg), F.make_replay_buffer(cfg)
+    for _, data in zip(range(40), collector, strict=False):
+        expected = data.select(*F.TRANSITION_KEYS)
+        expected[F.ROBOT] = expected[F.ROBOT].squeeze(-1)
+        expected["next", F.ROBOT] = expected["next", F.ROBOT].squeeze(-1)
+        got = F.robot_transitions(data)
+        assert got.batch_size == expected.batch_size == (n_envs, 1)
+        assert set(got.keys(True, True)) == set(expected.keys(True, True))
+        for key in expected.keys(True, True):
+            assert got[key].shape == expected[key].shape and got[key].dtype == expected[key].dtype, key
+        assert (got == expected).all()
+        plain.extend(expected.reshape(-1))
+        F.store(fast, got)
+    collector.shutdown()
+    assert len(plain) == len(fast) == 40 * n_envs
+    assert plain.writer.state_dict() == fast.writer.state_dict()
+    assert (plain[:] == fast[:]).all()

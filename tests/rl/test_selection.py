@@ -41,7 +41,10 @@ def room(tmp_path_factory) -> str:
 
 
 def room_config(room, **kw):
-    base = dict(scenario=room, episodes=40, max_steps=12, eps_decay=0.9, checkpoint_every=20, eval_episodes=0)
+    # compile=False: compiling the update costs seconds, more than it saves at this budget
+    base = dict(
+        scenario=room, episodes=40, max_steps=12, eps_decay=0.9, checkpoint_every=20, eval_episodes=0, compile=False
+    )
     return preset("paper", **(base | dict(select_every=10, select_episodes=50) | kw))
 
 

@@ -111,6 +111,7 @@ def test_tiny_training_learns_and_is_reproducible(corridor, tmp_path):
         checkpoint_every=40,
         eval_episodes=20,
         eval_scenarios=(corridor,),
+        compile=False,  # compiling costs more than it saves at this budget (tests/rl/test_checkpoint.py compiles)
     )
     summary = train(cfg, tmp_path / "a", progress=False)
     scenario = load_scenario(corridor)
@@ -143,6 +144,7 @@ def test_improved_preset_parts_run_together(tiny, tmp_path):
         updates_per_step=0.5,
         target_update=10,
         eval_episodes=0,
+        compile=False,
     )
     assert cfg.double_dqn and cfg.prioritized and cfg.n_step == 3 and cfg.loss == "smooth_l1"
     summary = train(cfg, tmp_path, progress=False)
@@ -156,7 +158,7 @@ def test_cli_smoke_writes_log_checkpoint_plots(tiny, tmp_path):
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "marl_nav.cli", "train", "--preset", "paper", "--scenario", tiny]
     cmd += ["--episodes", "12", "--max-steps", "10", "--checkpoint-every", "5", "--eval-episodes", "4"]
-    cmd += ["--eval-scenarios", tiny, "--seed", "3", "--out", str(out), "--no-progress"]
+    cmd += ["--eval-scenarios", tiny, "--seed", "3", "--out", str(out), "--no-progress", "--no-compile"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     for name in ("config.json", "log.csv", "checkpoint.pt", "model.pt", "fig3_rewards.png", "fig4_success.png"):
