@@ -1,12 +1,16 @@
 """Training throughput of the paper protocol: env steps per second, one update per step.
 
-Three loops train the same 8-128-64-4 DQN on `marl_nav.robot_env("train")` / NavEnv("train")
+Four loops train the same 8-128-64-4 DQN on `marl_nav.robot_env("train")` / NavEnv("train")
 with the paper's hyper-parameters (replay 2000, batch 32, one gradient step per env step from
 the 32nd transition, Adam 1e-3, gamma 0.95, epsilon 0.99 * 0.995 per episode), CPU, one torch
 thread, for the same number of env steps:
 
 - `torchrl`: our loop, `marl_nav.rl.train.train` with `--preset paper` (Collector over NavEnv,
-  QValueActor + EGreedyModule + obstacle module, TensorDictReplayBuffer, DQNLoss);
+  QValueActor + EGreedyModule + obstacle module, TensorDictReplayBuffer, DQNLoss) and its
+  default compiled gradient step (`TrainConfig.compile`). Its rate is given without the first
+  gradient step, which compiles (timed apart and printed; a full run pays it once), and, as
+  `torchrl+compile`, with it;
+- `eager`: the same loop with `compile=False`;
 - `sb3`: stable-baselines3 `DQN` on the Gymnasium view, buffer 2000, batch 32, train_freq 1,
   gradient_steps 1, learning_starts 32, net_arch [128, 64]. SB3 always has a target network;
   `target_update_interval=1` with `tau=1.0` copies the online weights into it after every
@@ -15,11 +19,12 @@ thread, for the same number of env steps:
 - `plain`: a minimal eager PyTorch act + update loop (numpy ring buffer, the same MLP, MSE,
   same-network target): the practical limit of eager PyTorch for this workload.
 
-Runs are interleaved (torchrl, sb3, plain, torchrl, ...) so that changes of machine load hit all
+Runs are interleaved (torchrl, eager, sb3, plain, torchrl, ...) so that changes of machine load hit all
 alike; medians over runs of env steps per wall-clock second and per CPU second of the process
 (the steadier figure on a shared machine) are printed with the ratios.
 
-    python benchmarks/train_throughput.py                  # 3 runs of 2000 env steps each
+    python benchmarks/train_throughput.py                  # 3 runs of 3000 env steps each
+    python benchmarks/train_throughput.py --breakdown      # and the CPU cost of each piece
     python benchmarks/train_throughput.py --runs 1 --steps 300   # a quick look
 """
 

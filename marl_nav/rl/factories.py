@@ -8,6 +8,8 @@ sequence through a scripted `TensorDictModule` reading ("obstacle", "observation
 
 from __future__ import annotations
 
+import warnings
+
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictSequential
@@ -235,6 +237,10 @@ def make_update(cfg: TrainConfig, loss: DQNLoss, optimizer: torch.optim.Optimize
         # eager (other numerics) in the middle of a run. A fresh cache per run keeps every run
         # of a process (tests, benchmarks) identical to a run in its own process.
         torch._dynamo.reset()
+        # tensordict 0.14.3 reads a deprecated dynamo flag while tracing; harmless, and noise in the CLI
+        warnings.filterwarnings(
+            "ignore", message=r"torch\._dynamo\.config\.inline_inbuilt_nn_modules", category=FutureWarning
+        )
         loss_call, optimizer_step = torch.compile(loss), torch.compile(optimizer.step)
 
     def update(sample):
