@@ -163,8 +163,14 @@ def make_target_updater(cfg: TrainConfig, loss: DQNLoss):
 
 
 def make_replay_buffer(cfg: TrainConfig) -> TensorDictReplayBuffer:
-    """Uniform or prioritized replay over a LazyTensorStorage of `buffer_size` transitions."""
-    kwargs = dict(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.batch_size)
+    """Uniform or prioritized replay over a LazyTensorStorage of `buffer_size` transitions.
+
+    Storage and writer are `compilable`: their length and cursor are plain ints rather than
+    multiprocessing values behind a lock (we never share the buffer between processes).
+    """
+    kwargs = dict(
+        storage=LazyTensorStorage(cfg.buffer_size, compilable=True), batch_size=cfg.batch_size, compilable=True
+    )
     if cfg.prioritized:
         return TensorDictPrioritizedReplayBuffer(
             alpha=cfg.priority_alpha, beta=cfg.priority_beta, priority_key="td_error", **kwargs
