@@ -81,8 +81,9 @@ class TrainConfig:
     threads: int = _param(1, "torch CPU threads (1: reproducible and fastest for this small MLP)")
     compile: bool = _param(
         True,
-        "torch.compile the gradient step (DQNLoss forward and the Adam step): ~2x faster updates after a few"
-        " seconds of compiling; numerics differ from eager in the last bits (see docs/performance.md)",
+        "torch.compile the gradient step (DQNLoss forward and Adam step): about half its CPU cost, after a"
+        " few seconds of compiling at the first update (~20 s on a cold cache); rounds differently from"
+        " --no-compile, so the two give different curves (docs/performance.md)",
     )
 
     def __post_init__(self):

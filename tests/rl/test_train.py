@@ -144,8 +144,8 @@ def test_improved_preset_parts_run_together(tiny, tmp_path):
         updates_per_step=0.5,
         target_update=10,
         eval_episodes=0,
-        compile=False,
     )
+    assert cfg.compile  # the compiled update with a target network, Double DQN, n-step and priorities
     assert cfg.double_dqn and cfg.prioritized and cfg.n_step == 3 and cfg.loss == "smooth_l1"
     summary = train(cfg, tmp_path, progress=False)
     rows = list(csv.DictReader((tmp_path / "log.csv").read_text().splitlines()))
