@@ -8,6 +8,7 @@ sequence through a scripted `TensorDictModule` reading ("obstacle", "observation
 
 from __future__ import annotations
 
+import logging
 import warnings
 
 import torch
@@ -227,6 +228,30 @@ def make_optimizer(cfg: TrainConfig, loss: DQNLoss) -> torch.optim.Adam:
     return torch.optim.Adam(loss.parameters(), lr=cfg.lr)
 
 
+# Two warnings torch logs while compiling on a CPU-only machine, both harmless here: inductor
+# looks for a CUDA toolkit, and dynamo skips TorchRL's profiler annotations.
+_COMPILE_NOISE = {
+    "torch.utils.cpp_extension": "No CUDA runtime is found",
+    "torch._dynamo.variables.ctx_manager": "Profiler record function",
+}
+
+
+class _DropMessage(logging.Filter):
+    def __init__(self, prefix: str):
+        super().__init__()
+        self.prefix = prefix
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith(self.prefix)
+
+
+def _quiet_compile_logs() -> None:
+    for name, prefix in _COMPILE_NOISE.items():
+        logger = logging.getLogger(name)
+        if not any(isinstance(f, _DropMessage) for f in logger.filters):
+            logger.addFilter(_DropMessage(prefix))
+
+
 def make_update(cfg: TrainConfig, loss: DQNLoss, optimizer: torch.optim.Optimizer):
     """One gradient step on a sampled mini-batch: DQNLoss, backward, Adam step; returns the loss (0-dim).
 
@@ -247,6 +272,7 @@ def make_update(cfg: TrainConfig, loss: DQNLoss, optimizer: torch.optim.Optimize
         warnings.filterwarnings(
             "ignore", message=r"torch\._dynamo\.config\.inline_inbuilt_nn_modules", category=FutureWarning
         )
+        _quiet_compile_logs()
         loss_call, optimizer_step = torch.compile(loss), torch.compile(optimizer.step)
 
     def update(sample):

@@ -86,6 +86,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     target_updater = F.make_target_updater(cfg, loss_fn)
     optimizer = F.make_optimizer(cfg, loss_fn)
     update = F.make_update(cfg, loss_fn, optimizer)  # compiled with cfg.compile
+    compiling = cfg.compile
     buffer = F.make_replay_buffer(cfg)
     multistep = F.make_multistep(cfg)
     schedule = F.EpsilonSchedule(cfg.eps_start, cfg.eps_decay, cfg.eps_min)
@@ -160,6 +161,9 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
             while counters["update_credit"] >= 1.0:
                 counters["update_credit"] -= 1.0
                 sample = buffer.sample()
+                if compiling:  # the first call of this process compiles: seconds of a silent bar
+                    bar.set_postfix_str("compiling the gradient step (first one only)", refresh=True)
+                    compiling = False
                 loss = update(sample)
                 if target_updater is not None:
                     target_updater.step()
