@@ -218,6 +218,7 @@ def test_training_seeds_are_disjoint_from_the_test_seeds():
     from marl_nav.evaluate import EVAL_SEED_LIMIT
     from marl_nav.rl import NavEnv
     from marl_nav.rl.config import preset
+    from marl_nav.rl.selection import VALIDATION_SEED_BASE
 
     # the replica of the seed chain is NavEnv's own, reset after reset
     env = NavEnv("train", batch_size=[3], seed=0)
@@ -233,3 +234,5 @@ def test_training_seeds_are_disjoint_from_the_test_seeds():
         for seed in range(5):  # the shipped checkpoint is paper-s0; seeds 0-4 cover the seed studies
             seeds = _training_seeds(seed, cfg.num_envs, cfg.episodes)
             assert not ((seeds >= lo) & (seeds < hi)).any(), (name, seed)
+            # nor the validation seeds of snapshot selection (marl_nav.rl.selection)
+            assert not ((seeds >= VALIDATION_SEED_BASE) & (seeds < VALIDATION_SEED_BASE + 10**6)).any(), (name, seed)
