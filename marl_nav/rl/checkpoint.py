@@ -14,6 +14,7 @@ A missing, truncated or mismatched file raises a one-line error naming the file 
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
@@ -40,7 +41,11 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 
 
 def atomic_torch_save(obj, path: str | Path) -> Path:
-    return atomic_write(path, lambda tmp: torch.save(obj, tmp))
+    """`torch.save` atomically. Serialized in memory first: saved to a file, torch names the
+    archive's records after that (temporary) file, and equal weights would differ in bytes."""
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    return atomic_write_bytes(path, buf.getvalue())
 
 
 def _torch_load(path: Path, what: str) -> dict:

@@ -70,9 +70,7 @@ def test_selection_does_not_change_training(room, selected_run, tmp_path):
     out, _ = selected_run
     train(room_config(room, select_every=0), tmp_path, progress=False)
     assert (tmp_path / "log.csv").read_text() == (out / "log.csv").read_text()
-    a = torch.load(tmp_path / ckpt.MODEL, weights_only=True)["state_dict"]
-    b = torch.load(out / ckpt.MODEL, weights_only=True)["state_dict"]
-    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert (tmp_path / ckpt.MODEL).read_bytes() == (out / ckpt.MODEL).read_bytes()  # equal weights, equal files
     assert not (tmp_path / BEST_MODEL).exists() and not (tmp_path / SELECTION_LOG).exists()
 
 
