@@ -63,7 +63,7 @@ def train_checkpoint(out: Path, episodes: int | None) -> Path:
 
     config = preset("paper", **({} if episodes is None else {"episodes": episodes}))
     train(config, out / "train")
-    return out / "train"  # the dqn planner loads model.pt from a run folder
+    return out / "train"  # the dqn planner loads the selected best_model.pt from a run folder
 
 
 def run(args) -> int:
