@@ -98,7 +98,7 @@ class NavParallelEnv(ParallelEnv):
         self.obstacle_names = [f"obstacle_{i}" for i in range(self.sim.params.n_obstacles)]
         self.possible_agents = ["robot", *self.obstacle_names]
         self.agents: list[str] = []
-        robot_obs = spaces.Box(0.0, 1.0, (core.ROBOT_OBS_DIM,), np.float32)
+        robot_obs = spaces.Box(0.0, 1.0, (core.robot_obs_dim(self.sim.params),), np.float32)
         obstacle_obs = spaces.Box(-1.0, 1.0, (core.obstacle_obs_dim(self.sim.params),), np.float32)
         self._observation_spaces = {"robot": robot_obs} | {a: obstacle_obs for a in self.obstacle_names}
         self._action_spaces = {"robot": spaces.Discrete(core.N_ROBOT_ACTIONS)} | {

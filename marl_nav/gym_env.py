@@ -35,7 +35,7 @@ class RobotEnv(gym.Env):
         self.sim = Sim(scenario, obstacle_policy, render_mode, **overrides)
         self.scenario = self.sim.scenario
         self.render_mode = render_mode
-        self.observation_space = spaces.Box(0.0, 1.0, (core.ROBOT_OBS_DIM,), np.float32)
+        self.observation_space = spaces.Box(0.0, 1.0, (core.robot_obs_dim(self.sim.params),), np.float32)
         self.action_space = spaces.Discrete(core.N_ROBOT_ACTIONS)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):

@@ -88,6 +88,7 @@ class Scenario:
     speed: int = 1
     max_steps: int = 200
     lidar_range: int = 3
+    diagonals: bool = False  # beyond the paper: the robot also senses walkers on its 4 diagonal cells
     rewards: Rewards = field(default_factory=Rewards)
     generator: Generator | None = None
 
@@ -117,14 +118,15 @@ class Scenario:
             speed=self.speed,
             max_steps=self.max_steps,
             lidar_range=self.lidar_range,
+            diagonals=self.diagonals,
             rewards=self.rewards,
         )
 
     def with_overrides(self, **overrides: Any) -> Scenario:
-        """A copy with top-level values replaced (speed, max_steps, lidar_range, obstacle_policy, rewards)."""
+        """A copy with top-level values replaced (speed, max_steps, lidar_range, diagonals, obstacle_policy, rewards)."""
         if not overrides:
             return self
-        allowed = {"speed", "max_steps", "lidar_range", "obstacle_policy", "rewards"}
+        allowed = {"speed", "max_steps", "lidar_range", "diagonals", "obstacle_policy", "rewards"}
         given = ", ".join(f"{k}={v!r}" for k, v in overrides.items())
         where = f"{self.source} with override {given}"
         for key, value in overrides.items():
@@ -239,7 +241,7 @@ def shortest_path_length(walls: np.ndarray, start: tuple[int, int], goal: tuple[
 # Loading and validation
 
 
-_TOP = {"name": str, "description": str, "max_steps": int, "lidar_range": int, "map": str}
+_TOP = {"name": str, "description": str, "max_steps": int, "lidar_range": int, "diagonals": bool, "map": str}
 _TABLES = {"obstacles", "rewards", "generator"}
 _OBSTACLES = {"policy": str, "speed": int, "positions": list}
 _GENERATOR = {"wall_density": (list, float, int), "n_obstacles": int, "clearance": int}
@@ -332,6 +334,7 @@ def parse_scenario(text: str, source: str = "<memory>") -> Scenario:
         speed=obstacles_table.get("speed", 1),
         max_steps=doc.get("max_steps", 200),
         lidar_range=doc.get("lidar_range", 3),
+        diagonals=doc.get("diagonals", False),
         rewards=_rewards(source, doc.get("rewards", {})),
         generator=_generator(source, generator_table) if generator_table is not None else None,
     )
@@ -478,6 +481,8 @@ def _check_values(s: Scenario, where: str | None = None) -> None:
     side = max(s.width, s.height)
     if not (_is_int(s.lidar_range) and 1 <= s.lidar_range <= side):
         raise ScenarioError(f"{src}: field 'lidar_range': must be an integer in 1..{side}, got {s.lidar_range!r}")
+    if not isinstance(s.diagonals, bool):
+        raise ScenarioError(f"{src}: field 'diagonals': must be true/false, got {s.diagonals!r}")
     if s.obstacle_policy not in OBSTACLE_POLICIES:
         raise ScenarioError(
             f"{src}: field 'obstacles.policy': unknown policy {s.obstacle_policy!r}; allowed: {', '.join(sorted(OBSTACLE_POLICIES))}"

@@ -53,12 +53,24 @@ class DQNPlanner(Planner):
         planner.checkpoint, planner.net = None, net
         return planner
 
+    @property
+    def obs_dim(self) -> int:
+        """Observation length the network reads: 8 (paper eq. 1) or 12 (trained with `diagonals`)."""
+        return next(m for m in self.net.modules() if isinstance(m, torch.nn.Linear)).in_features
+
     def q_values(self, observations: np.ndarray) -> np.ndarray:
-        """(B, 8) observations -> (B, 4) Q-values, float32."""
+        """(B, obs_dim) observations -> (B, 4) Q-values, float32."""
+        obs = np.asarray(observations, dtype=np.float32)
+        width = obs.shape[-1] if obs.ndim else 0
+        if width != self.obs_dim:
+            hint = "; set `diagonals = true` in the scenario" if self.obs_dim == 12 else ""
+            raise ValueError(
+                f"dqn planner {self.checkpoint or '<in memory>'}: the network reads {self.obs_dim} observation "
+                f"values, the scenario gives {width}{hint}"
+            )
         # one thread: more only add synchronisation for an MLP this small (see single_threaded_torch)
         with torch.no_grad(), single_threaded_torch():
-            obs = torch.as_tensor(np.asarray(observations, dtype=np.float32).reshape(-1, 8))
-            return self.net(obs).numpy()
+            return self.net(torch.from_numpy(obs.reshape(-1, width))).numpy()
 
     def act_batch(self, observations: np.ndarray) -> np.ndarray:
         """(B, 8) observations -> (B,) greedy actions, int64."""

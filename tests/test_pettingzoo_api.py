@@ -202,3 +202,11 @@ def test_reset_without_seed_follows_the_env_rng():
         assert a.sim.seed == b.sim.seed
         np.testing.assert_array_equal(a.sim.state.walls, b.sim.state.walls)
     assert len({a.reset()[0]["obstacle_0"].tobytes() for _ in range(4)}) > 1
+
+
+def test_diagonal_sensing_under_the_checkers():
+    # beyond the paper: the robot's observation grows from 8 to 12 values
+    env = seeded_env("C", diagonals=True)
+    assert env.observation_space("robot").shape == (12,)
+    parallel_api_test(env, num_cycles=100)
+    assert marl_nav.robot_env("C", diagonals=True).observation_space.shape == (12,)

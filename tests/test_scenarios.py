@@ -121,6 +121,11 @@ CASES = [
         ["field 'lidar_range'", "must be an integer", "got True"],
     ),
     (
+        "wrong type: integer for diagonals",
+        sub(TINY, "lidar_range = 2", "lidar_range = 2\ndiagonals = 1"),
+        ["field 'diagonals'", "must be true/false", "got 1"],
+    ),
+    (
         "wrong type: float speed",
         sub(TINY, "speed = 1", "speed = 1.5"),
         ["field 'obstacles.speed'", "must be an integer", "got 1.5"],
@@ -277,7 +282,10 @@ def test_parse_scenario_names_its_source():
         ({"max_steps": 0}, ["with override max_steps=0", "field 'max_steps'", "integer >= 1"]),
         ({"lidar_range": 0}, ["with override lidar_range=0", "field 'lidar_range'", "integer in 1..15"]),
         ({"obstacle_policy": "zigzag"}, ["field 'obstacles.policy'", "allowed: chase, random_walk, stationary"]),
-        ({"colour": 3}, ["override 'colour' is unknown", "allowed: lidar_range, max_steps, obstacle_policy"]),
+        (
+            {"colour": 3},
+            ["override 'colour' is unknown", "allowed: diagonals, lidar_range, max_steps, obstacle_policy"],
+        ),
         ({"rewards": 3}, ["override 'rewards'", "must be a Rewards or a dict of goal, collision"]),
         ({"rewards": {"bonus": 1}}, ["unknown field 'rewards.bonus'", "allowed: rewards.goal"]),
     ],

@@ -14,7 +14,7 @@ from marl_nav.core.constants import (
 )
 from marl_nav.core.dynamics import StepResult, in_grid, move_obstacles, step
 from marl_nav.core.lidar import cast_lidar
-from marl_nav.core.observe import ROBOT_OBS_DIM, observe, obstacle_obs_dim
+from marl_nav.core.observe import DIAGONALS, ROBOT_OBS_DIM, observe, obstacle_obs_dim, robot_obs_dim
 from marl_nav.core.rng import obstacle_noise, seed_to_key
 from marl_nav.core.world import Params, Rewards, State, assign, concat_states, make_state
 
@@ -26,6 +26,7 @@ __all__ = [
     "N_SUBMOVES",
     "ROBOT_DELTAS",
     "ROBOT_OBS_DIM",
+    "DIAGONALS",
     "SUBMOVE_DELTAS",
     "Action",
     "Outcome",
@@ -42,6 +43,7 @@ __all__ = [
     "move_obstacles",
     "obstacle_noise",
     "obstacle_obs_dim",
+    "robot_obs_dim",
     "observe",
     "seed_to_key",
     "step",

@@ -29,6 +29,7 @@ class Params:
     speed: int = 1  # k obstacle sub-moves per robot step
     max_steps: int = 200  # truncation horizon, robot steps
     lidar_range: int = 3  # R, cells
+    diagonals: bool = False  # beyond the paper: the robot also senses walkers on its 4 diagonal cells
     rewards: Rewards = field(default_factory=Rewards)
 
 

@@ -41,6 +41,11 @@ class TrainConfig:
         "obstacle behaviour while training: a registered name, an ObstacleMLP .pt or 'module:attr' ('': the scenario's)",
     )
     seed: int = _param(0, "seeds torch, numpy and the env: the same seed gives the same curve")
+    diagonals: bool = _param(
+        False,
+        "beyond the paper: the robot also senses walkers on its 4 diagonal cells (observation 8 -> 12),"
+        " in training and in the end-of-run evaluation",
+    )
     episodes: int = _param(3000, "training episodes (paper N = 3000)")
     max_steps: int = _param(200, "step limit of an episode (paper T = 200)")
     max_env_steps: int = _param(0, "stop after this many env steps even before --episodes (0: no limit)")

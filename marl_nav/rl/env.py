@@ -122,7 +122,7 @@ class NavEnv(EnvBase):
 
     def _make_specs(self) -> None:
         B, K, k, dev = self.batch_size, self.n_obstacles, self.speed, self.device
-        robot_obs = Bounded(0.0, 1.0, (*B, 1, core.ROBOT_OBS_DIM), dtype=torch.float32, device=dev)
+        robot_obs = Bounded(0.0, 1.0, (*B, 1, core.robot_obs_dim(self.params)), dtype=torch.float32, device=dev)
         info = Composite(
             # float32, as PettingZooWrapper stores every info value
             outcome=Unbounded((*B, 1), dtype=torch.float32, device=dev),
@@ -300,7 +300,7 @@ class NavEnv(EnvBase):
             "outcome": torch.from_numpy(self.outcome.astype(np.float32)).view(*B, 1),
             "t": torch.from_numpy(self._live.state.t.astype(np.float32)).view(*B, 1),
         }
-        robot = {"observation": torch.from_numpy(robot_obs).view(*B, 1, core.ROBOT_OBS_DIM)}
+        robot = {"observation": torch.from_numpy(robot_obs).view(*B, 1, robot_obs.shape[-1])}
         robot.update(flags((*B, 1, 1), 1))
         robot["info"] = new(info, batch_size=self._robot_shape, device=cpu)
         if reward is not None:

@@ -56,8 +56,9 @@ def robot_transitions(data):
 
 
 def make_scenario(cfg: TrainConfig, name: str | None = None) -> Scenario:
-    """The training scenario (or `name`) with the config's episode length."""
-    return load_scenario(name or cfg.scenario, max_steps=cfg.max_steps)
+    """The training scenario (or `name`) with the config's episode length (and diagonal sensing if set)."""
+    overrides = {"max_steps": cfg.max_steps} | ({"diagonals": True} if cfg.diagonals else {})
+    return load_scenario(name or cfg.scenario, **overrides)
 
 
 def make_env(cfg: TrainConfig, seed: int, num_envs: int | None = None, scenario: Scenario | None = None):

@@ -106,3 +106,30 @@ def test_noise_is_a_pure_function():
     # environment 0 alone gets the same values as inside the batch
     assert (first[:1] == core.obstacle_noise(keys[:1], t[:1], 3, 2)).all()
     assert (core.seed_to_key([3, 4]) == keys).all() and keys[0] != keys[1]
+
+
+def test_diagonal_sensing_adds_the_four_diagonal_cells():
+    # beyond the paper: entries 8..11 are 1.0 where a walker stands up-right, up-left, down-right,
+    # down-left of the robot; walls there, the border and walkers elsewhere read 0.0
+    from dataclasses import replace
+
+    params, state = world(
+        """
+        ....G.
+        .0.#..
+        ..R1..
+        .2....
+        """
+    )
+    plain, _ = core.observe(params, state)
+    params = replace(params, diagonals=True)
+    robot_obs, _ = core.observe(params, state)
+    assert core.robot_obs_dim(params) == 12 and robot_obs.shape == (1, 12)
+    np.testing.assert_array_equal(robot_obs[0, :8], plain[0])  # eq. 1's entries are unchanged
+    assert robot_obs[0, 8:].tolist() == [0.0, 1.0, 0.0, 1.0]  # wall up-right, walker up-left, down-left
+    state.obstacles[0, 2] = (3, 0)  # now down-right
+    robot_obs, _ = core.observe(params, state)
+    assert robot_obs[0, 8:].tolist() == [0.0, 1.0, 1.0, 0.0]
+    state.robot[0] = (0, 3)  # top-left corner: three diagonal cells lie off the grid
+    robot_obs, _ = core.observe(params, state)
+    assert robot_obs[0, 8:].tolist() == [0.0, 0.0, 1.0, 0.0]  # (1, 2) holds walker 0

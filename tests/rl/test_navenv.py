@@ -89,7 +89,13 @@ def pettingzoo_run(scenario, seed: int, actions: np.ndarray, **overrides) -> dic
 
 @pytest.mark.parametrize(
     ("scenario", "batch", "overrides"),
-    [("A", 1, {"max_steps": 12}), ("A", 3, {"max_steps": 12}), ("train", 3, {}), ("C", 3, {"speed": 3})],
+    [
+        ("A", 1, {"max_steps": 12}),
+        ("A", 3, {"max_steps": 12}),
+        ("train", 3, {}),
+        ("C", 3, {"speed": 3}),
+        ("D", 2, {"diagonals": True}),
+    ],
 )
 def test_same_trajectories_as_the_pettingzoo_env(scenario, batch, overrides):
     """Step for step, over several episodes per env (auto-reset), with the obstacles' module."""
@@ -177,6 +183,7 @@ def test_episode_seed_chains_over_many_episodes():
         ("B", 2, {}),
         ("C", 2, {}),
         ("D", 3, {"speed": 3}),
+        ("C", 2, {"diagonals": True}),
     ],
 )
 def test_check_env_specs(scenario, batch, overrides):

@@ -173,3 +173,18 @@ def test_cli_smoke_writes_log_checkpoint_plots(tiny, tmp_path):
     for r in rows:
         assert int(r["success"]) + int(r["collision"]) + int(r["timeout"]) == 1
     assert "greedy on" in proc.stdout and Path(tiny).name in proc.stdout
+
+
+def test_diagonal_sensing_trains_a_12_input_network(corridor, tmp_path):
+    # beyond the paper: --diagonals gives the network 12 inputs; the planner refuses 8-value observations
+    cfg = preset("paper", scenario=corridor, episodes=5, max_steps=8, diagonals=True, eval_episodes=0)
+    train(replace(cfg, compile=False, select_every=0), tmp_path, progress=False)
+    planner = DQNPlanner(tmp_path)
+    assert planner.obs_dim == 12
+    obs12 = load_scenario(corridor, diagonals=True).initial_state([0])
+    from marl_nav.core import observe
+
+    robot_obs, _ = observe(load_scenario(corridor, diagonals=True).params(), obs12)
+    assert planner.act_batch(robot_obs).shape == (1,)
+    with pytest.raises(ValueError, match=r"reads 12 observation values, the scenario gives 8; set `diagonals = true`"):
+        planner.act_batch(robot_obs[:, :8])
