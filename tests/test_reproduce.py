@@ -99,3 +99,16 @@ def test_bad_options_give_one_line_errors(argv, message, capsys, tmp_path):
     assert main([*argv, "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err
+
+
+def test_compare_with_diagonal_sensing_plays_the_same_episodes(tmp_path, capsys):
+    # --diagonals only lengthens the robot's observation: a planner that reads state plays the same episodes
+    import json
+
+    base = ["compare", "--planners", "astar", "--episodes", "6", "--workers", "1", "--quiet", "--scenarios", "C"]
+    assert main([*base, "--out", str(tmp_path / "plain")]) == 0
+    assert main([*base, "--diagonals", "--out", str(tmp_path / "diag")]) == 0
+    plain = json.loads((tmp_path / "plain" / "table1.json").read_text())
+    diag = json.loads((tmp_path / "diag" / "table1.json").read_text())
+    assert diag["meta"]["diagonals"] is True and "diagonals" not in plain["meta"]
+    assert diag["episodes"] == plain["episodes"]  # per-episode outcomes and steps, seed for seed

@@ -71,8 +71,19 @@ def add_eval_arguments(p: argparse.ArgumentParser, default_out: str) -> None:
         default=None,
         help="worker processes (default: one per core, at most 2, for 4000+ episodes; 1: in-process)",
     )
+    p.add_argument(
+        "--diagonals",
+        action="store_true",
+        help="beyond the paper: the robot also senses walkers on its 4 diagonal cells, for every planner"
+        " (needed by a dqn checkpoint trained with --diagonals)",
+    )
     p.add_argument("--out", default=default_out, help=f"output folder (default {default_out})")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def scenario_overrides(args) -> dict:
+    """Scenario fields every evaluated map gets from the command line."""
+    return {"diagonals": True} if args.diagonals else {}
 
 
 def planners_from_args(args) -> list[str]:
@@ -152,11 +163,11 @@ def run(args) -> int:
     check_eval_args(args)
     planners = planners_from_args(args)
     kwargs = planner_kwargs_from_args(args, planners)
-    scenarios = [load_scenario(s) for s in split_names(args.scenarios, "--scenarios")]
+    scenarios = [load_scenario(s, **scenario_overrides(args)) for s in split_names(args.scenarios, "--scenarios")]
     specs = cell_specs(scenarios, planners, speeds=[args.speed], planner_kwargs=kwargs)
     cells = evaluate(specs, episodes=args.episodes, workers=args.workers, progress=not args.quiet, desc="compare")
     summaries = summarize_all(cells)
-    meta = meta_of(args, planners=",".join(planners), speed=args.speed, planner_args=kwargs)
+    meta = meta_of(args, planners=",".join(planners), speed=args.speed, planner_args=kwargs, **scenario_overrides(args))
     files = write_results(args.out, "table1", summaries, cells, meta)
     print(table1(summaries))
     print("paper: 10 episodes per cell; ours: Wilson / bootstrap 95% intervals in brackets")

@@ -26,6 +26,7 @@ from marl_nav.commands.compare import (
     command_line,
     planner_kwargs_from_args,
     planners_from_args,
+    scenario_overrides,
     split_names,
 )
 from marl_nav.commands.stress import DEFAULT_SCENARIO, DEFAULT_SPEEDS, parse_speeds
@@ -56,12 +57,12 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def train_checkpoint(out: Path, episodes: int | None) -> Path:
+def train_checkpoint(out: Path, episodes: int | None, diagonals: bool = False) -> Path:
     """Train with the paper protocol (seed 0) into `out/train`; returns that run folder."""
     from marl_nav.rl.config import preset
     from marl_nav.rl.train import train
 
-    config = preset("paper", **({} if episodes is None else {"episodes": episodes}))
+    config = preset("paper", diagonals=diagonals, **({} if episodes is None else {"episodes": episodes}))
     train(config, out / "train")
     return out / "train"  # the dqn planner loads the selected best_model.pt from a run folder
 
@@ -90,13 +91,13 @@ def run(args) -> int:
         raise ValueError("--train-episodes: only with --train")
     planners = planners_from_args(args)
     speeds = parse_speeds(args.speeds)
-    scenarios = [load_scenario(s) for s in split_names(args.scenarios, "--scenarios")]
-    stress_map = load_scenario(args.stress_scenario)
+    scenarios = [load_scenario(s, **scenario_overrides(args)) for s in split_names(args.scenarios, "--scenarios")]
+    stress_map = load_scenario(args.stress_scenario, **scenario_overrides(args))
     out = Path(args.out)
     if args.train:
         if args.checkpoint is not None:
             raise ValueError("--train and --checkpoint: give one (--train writes its own checkpoint)")
-        args.checkpoint = str(train_checkpoint(out, args.train_episodes))
+        args.checkpoint = str(train_checkpoint(out, args.train_episodes, args.diagonals))
         print(f"trained: {args.checkpoint}")
     kwargs = planner_kwargs_from_args(args, planners)
 
@@ -133,6 +134,7 @@ def run(args) -> int:
         "Table 1 maps": ", ".join(s.name for s in scenarios),
         "stress scenario": stress_map.name,
         "speeds": ", ".join(f"{k}x" for k in speeds),
+        **({"observation": "eq. 1 + 4 diagonal cells (beyond the paper)"} if args.diagonals else {}),
         "figure seed": args.seed,
         "machine": f"{platform.machine()}, {platform.python_implementation()} {platform.python_version()}",
     }

@@ -22,6 +22,7 @@ from marl_nav.commands.compare import (
     meta_of,
     planner_kwargs_from_args,
     planners_from_args,
+    scenario_overrides,
 )
 
 DEFAULT_SCENARIO = "B"
@@ -113,11 +114,18 @@ def run(args) -> int:
     planners = planners_from_args(args)
     kwargs = planner_kwargs_from_args(args, planners)
     speeds = parse_speeds(args.speeds)
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(args.scenario, **scenario_overrides(args))
     specs = cell_specs([scenario], planners, speeds=speeds, planner_kwargs=kwargs)
     cells = evaluate(specs, episodes=args.episodes, workers=args.workers, progress=not args.quiet, desc="stress")
     summaries = summarize_all(cells)
-    meta = meta_of(args, planners=",".join(planners), scenario=scenario.name, speeds=speeds, planner_args=kwargs)
+    meta = meta_of(
+        args,
+        planners=",".join(planners),
+        scenario=scenario.name,
+        speeds=speeds,
+        planner_args=kwargs,
+        **scenario_overrides(args),
+    )
     files = write_results(args.out, "table2", summaries, cells, meta)
     files.append(stress_figure(summaries, Path(args.out) / "stress.png", scenario.name))
     print(table2(summaries))
