@@ -12,30 +12,6 @@ from marl_nav.rl.config import preset
 from marl_nav.rl.train import train
 from policies.dqn import DQNPlanner
 
-ROOM = '''
-name = "room"
-description = "5 x 5, one random walker, for checkpoint tests."
-max_steps = 12
-lidar_range = 3
-map = """
-....G
-.....
-..o..
-.....
-S....
-"""
-[obstacles]
-policy = "random_walk"
-speed = 1
-'''
-
-
-@pytest.fixture(scope="module")
-def room(tmp_path_factory) -> str:
-    path = tmp_path_factory.mktemp("scenario") / "room.toml"
-    path.write_text(ROOM)
-    return str(path)
-
 
 def room_config(room, **kw):
     base = dict(scenario=room, episodes=40, max_steps=12, eps_decay=0.95, checkpoint_every=20, eval_episodes=0)

@@ -15,30 +15,6 @@ from marl_nav.rl.train import train
 from marl_nav.scenario import load_scenario
 from policies.dqn import DQNPlanner
 
-ROOM = '''
-name = "room"
-description = "5 x 5, one random walker, for selection tests."
-max_steps = 12
-lidar_range = 3
-map = """
-....G
-.....
-..o..
-.....
-S....
-"""
-[obstacles]
-policy = "random_walk"
-speed = 1
-'''
-
-
-@pytest.fixture(scope="module")
-def room(tmp_path_factory) -> str:
-    path = tmp_path_factory.mktemp("scenario") / "room.toml"
-    path.write_text(ROOM)
-    return str(path)
-
 
 def room_config(room, **kw):
     # compile=False: compiling the update costs seconds, more than it saves at this budget
