@@ -35,6 +35,7 @@ class NavParallelEnv(ParallelEnv):
     | agent | space | entries |
     |---|---|---|
     | `robot` | `Box(0, 1, (8,), float32)` | xr/W, yr/H, xg/W, yg/H, L_front, L_back, L_right, L_left |
+    | `robot`, scenario with `diagonals` | `Box(0, 1, (12,), float32)` | the 8 above, then 1.0 where a walker stands up-right, up-left, down-right, down-left (beyond the paper) |
     | `obstacle_i` | `Box(-1, 1, (8 + k,), float32)` | x/W, y/H, 4 LiDAR beams, (xr-x)/W, (yr-y)/H, k noise values u in [0, 1) |
 
     LiDAR beams point to +y, -y, +x, -x; L = min(d, R) / R with d the cells to the first

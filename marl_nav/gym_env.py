@@ -17,7 +17,7 @@ from policies import ObstaclePolicy
 class RobotEnv(gym.Env):
     """The robot's view of a scenario, for single-agent libraries (SB3, CleanRL).
 
-    Observation `Box(0, 1, (8,))` and action `Discrete(4)` as the robot agent of
+    Observation `Box(0, 1, (8,))` (12 with the scenario's `diagonals`) and action `Discrete(4)` as the robot agent of
     `marl_nav.parallel_env`; same rules, rewards and seeding. `info["outcome"]` is the
     `marl_nav.core.Outcome` of the episode so far (`.name` says how it ended), as in the PettingZoo
     view. Registered as `marl_nav/Robot-v0` (`gymnasium.make("marl_nav/Robot-v0", scenario="B")`).

@@ -8,7 +8,7 @@ so a policy written for one runs on the other:
 
 | key | shape | dtype |
 |---|---|---|
-| ("robot", "observation") | [*B, 1, 8] | float32, in [0, 1] |
+| ("robot", "observation") | [*B, 1, 8] (12 with `diagonals`) | float32, in [0, 1] |
 | ("robot", "action") | [*B, 1] | int64, 0..3 |
 | ("robot", "reward") | [*B, 1, 1] | float32 |
 | ("robot", "done" / "terminated" / "truncated") | [*B, 1, 1] | bool |
