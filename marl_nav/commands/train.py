@@ -56,7 +56,7 @@ def run(args) -> int:
     print(f"run directory: {out}")
     print(
         f"episodes {summary['episodes']}, env steps {summary['env_steps']}, "
-        f"wall {summary['wall_seconds']:.1f} s, success (last 100) {summary['success_last_100']:.0%}"
+        f"wall {summary['wall_seconds']:.1f} s, success (last 100) {_percent(summary['success_last_100'])}"
     )
     selected = summary.get("selection") or {}
     if selected:
@@ -70,3 +70,7 @@ def run(args) -> int:
             steps = f"mean steps {r['mean_steps']:.1f}" if r["successes"] else "no success"
             print(f"  greedy on {name} ({label}): {r['successes']}/{r['episodes']} successes, {steps}")
     return 0
+
+
+def _percent(rate: float | None) -> str:
+    return "n/a (no finished episode)" if rate is None else f"{rate:.0%}"

@@ -4,12 +4,15 @@ Per collector batch (one step of every env):
 1. the policy sequence acts: Q-actor -> epsilon-greedy -> scripted obstacles, the env steps;
 2. the robot's transitions go into the replay buffer;
 3. gradient steps: sample a mini-batch, DQNLoss (TD target r + gamma * max_a' Q(s', a') * (1 -
-   terminated)), Adam step, target-network update if any, new priorities if prioritized;
-4. every finished episode is logged; epsilon decays once per episode (paper eq. 6);
-   checkpoints every `checkpoint_every` episodes.
+   terminated)), Adam step (compiled with `cfg.compile`), target-network update if any, new
+   priorities if prioritized;
+4. every finished episode is logged; epsilon decays once per episode (paper eq. 6); every
+   `select_every` episodes the greedy network is validated on held-out training episodes
+   (`marl_nav.rl.selection`); checkpoints every `checkpoint_every` episodes.
 
 Outputs in the run directory: config.json, log.csv, checkpoint.pt (full training state),
-model.pt (the Q-network weights only), fig3_rewards.png, fig4_success.png, eval.json.
+model.pt (the final Q-network weights), best_model.pt and selection.csv (the selected snapshot
+and its validations), fig3_rewards.png, fig4_success.png, summary.json.
 """
 
 from __future__ import annotations
@@ -246,7 +249,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
         "updates": counters["updates"],
         "wall_seconds": round(wall, 2),  # the training loop, all sessions of a resumed run
         "cpu_seconds": round(cpu, 2),  # CPU time of the training loop in this process
-        "success_last_100": float(np.mean([r["success"] for r in log.rows[-100:]])) if log.rows else math.nan,
+        "success_last_100": float(np.mean([r["success"] for r in log.rows[-100:]])) if log.rows else None,
         "evaluation": evaluation,  # the final weights (model.pt)
         "selection": selection.summary(),
         "evaluation_best": best_evaluation,  # the selected weights (best_model.pt)
