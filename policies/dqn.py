@@ -19,6 +19,7 @@ actions = planner.act_batch(observations)   # (B, 8) -> (B,) int64, for batched 
 
 from __future__ import annotations
 
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -53,7 +54,7 @@ class DQNPlanner(Planner):
         planner.checkpoint, planner.net = None, net
         return planner
 
-    @property
+    @cached_property
     def obs_dim(self) -> int:
         """Observation length the network reads: 8 (paper eq. 1) or 12 (trained with `diagonals`)."""
         return next(m for m in self.net.modules() if isinstance(m, torch.nn.Linear)).in_features

@@ -65,7 +65,10 @@ class Selection:
                 self._write_best()
 
     def due(self, episode: int, last: bool) -> bool:
-        return bool(self.every) and (episode % self.every == 0 or last)
+        """Whether to validate after `episode` (every `every` episodes and at the `last`), once per episode."""
+        if not self.every or (self.rows and self.rows[-1]["episode"] == episode):
+            return False
+        return episode % self.every == 0 or last
 
     def evaluate(self, q_net: torch.nn.Module, cfg, episode: int, env_steps: int) -> dict:
         """Validate the current weights; write best_model.pt if they beat every earlier snapshot."""

@@ -223,7 +223,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
         if counters["episode"] >= cfg.episodes:
             break
         if cfg.max_env_steps and counters["env_steps"] >= cfg.max_env_steps:
-            if selection.every and (not selection.rows or selection.rows[-1]["episode"] != counters["episode"]):
+            if selection.due(counters["episode"], last=True):
                 selection.evaluate(q_net, cfg, counters["episode"], counters["env_steps"])
             save_checkpoint()
             break
