@@ -12,6 +12,7 @@ from marl_nav.core.world import Params, State
 
 ROBOT_OBS_DIM = 8  # paper eq. 1
 DIAGONALS = ((1, 1), (-1, 1), (1, -1), (-1, -1))  # the optional entries 8..11: up-right, up-left, down-right, down-left
+_DIAGONALS = np.array(DIAGONALS, dtype=np.int64)  # a compile-time constant of the kernel
 
 
 def robot_obs_dim(params: Params) -> int:
@@ -39,10 +40,8 @@ def _observe_kernel(
         for beam in range(4):
             robot_obs[b, 4 + beam] = beam_reading(walls[b], occupied, rx, ry, beam, lidar_range)
         if diagonals:  # 1.0 where a dynamic obstacle stands on the diagonal cell (off the grid: 0.0)
-            for j in range(4):
-                dx = 1 if j % 2 == 0 else -1
-                dy = 1 if j < 2 else -1
-                x, y = rx + dx, ry + dy
+            for j in range(_DIAGONALS.shape[0]):
+                x, y = rx + _DIAGONALS[j, 0], ry + _DIAGONALS[j, 1]
                 robot_obs[b, 8 + j] = 1.0 if (0 <= x < w and 0 <= y < h and occupied[x, y]) else 0.0
         if with_obstacles:
             for i in range(n):  # indexed in full, not through a per-obstacle view: ~12% faster

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 from pathlib import Path
 
 import numpy as np
@@ -39,14 +38,20 @@ def validation_seeds(n: int) -> np.ndarray:
     return VALIDATION_SEED_BASE + np.arange(n, dtype=np.int64)
 
 
-def greedy_success(q_net: torch.nn.Module, scenario: Scenario, seeds: np.ndarray) -> tuple[float, float]:
-    """Greedy success rate on `seeds` of `scenario`, and the mean steps of the successes (nan if none)."""
+def greedy_summary(q_net: torch.nn.Module, scenario: Scenario, seeds: np.ndarray) -> dict:
+    """The greedy network on `seeds` of `scenario` (batched): episodes, successes, success_rate and
+    mean_steps, the mean length of the successful episodes (None without one: strict JSON)."""
     from marl_nav.evaluate import run_batched_episodes
     from policies.dqn import DQNPlanner
 
     episodes = run_batched_episodes(scenario, DQNPlanner.from_network(q_net), seeds)
     success = episodes.outcome == core.Outcome.SUCCESS
-    return float(success.mean()), float(episodes.steps[success].mean()) if success.any() else math.nan
+    return {
+        "episodes": int(len(success)),
+        "successes": int(success.sum()),
+        "success_rate": float(success.mean()),
+        "mean_steps": float(episodes.steps[success].mean()) if success.any() else None,
+    }
 
 
 class Selection:
@@ -76,7 +81,8 @@ class Selection:
 
         was_training = q_net.training
         q_net.eval()
-        success, mean_steps = greedy_success(q_net, self.scenario, self.seeds)
+        result = greedy_summary(q_net, self.scenario, self.seeds)
+        success, mean_steps = result["success_rate"], result["mean_steps"]
         q_net.train(was_training)
         best = success > self.best_success
         if best:
@@ -87,7 +93,7 @@ class Selection:
             "episode": episode,
             "env_steps": env_steps,
             "val_success": round(success, 6),
-            "val_mean_steps": round(mean_steps, 3) if not math.isnan(mean_steps) else "",
+            "val_mean_steps": round(mean_steps, 3) if mean_steps is not None else "",
             "best": int(best),
         }
         self.rows.append(row)

@@ -32,7 +32,7 @@ from marl_nav import core
 from marl_nav.rl import checkpoint as ckpt
 from marl_nav.rl import factories as F
 from marl_nav.rl.config import TrainConfig
-from marl_nav.rl.selection import Selection
+from marl_nav.rl.selection import Selection, greedy_summary
 
 LOG_COLUMNS = ["episode", "return", "steps", "success", "collision", "timeout", "epsilon", "mean_loss", "env_steps"]
 COLLISIONS = np.array([int(o) for o in core.COLLISIONS])
@@ -261,19 +261,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
 
 def evaluate_greedy(q_net: torch.nn.Module, cfg: TrainConfig) -> dict:
     """Greedy success rate and mean steps of successful episodes on each test map (batched)."""
-    from marl_nav.evaluate import eval_seeds, run_batched_episodes
-    from policies.dqn import DQNPlanner
+    from marl_nav.evaluate import eval_seeds
 
-    planner = DQNPlanner.from_network(q_net)
-    results = {}
-    for name in cfg.eval_scenarios:
-        scenario = F.make_scenario(cfg, name)
-        episodes = run_batched_episodes(scenario, planner, eval_seeds(cfg.eval_episodes))
-        success = episodes.outcome == core.Outcome.SUCCESS
-        results[name] = {
-            "episodes": int(len(success)),
-            "successes": int(success.sum()),
-            "success_rate": float(success.mean()),
-            "mean_steps": float(episodes.steps[success].mean()) if success.any() else None,  # strict JSON
-        }
-    return results
+    seeds = eval_seeds(cfg.eval_episodes)
+    return {name: greedy_summary(q_net, F.make_scenario(cfg, name), seeds) for name in cfg.eval_scenarios}

@@ -10,7 +10,7 @@ import torch
 from marl_nav.evaluate import EVAL_SEED_BASE, EVAL_SEED_LIMIT, eval_seeds
 from marl_nav.rl import checkpoint as ckpt
 from marl_nav.rl.config import preset
-from marl_nav.rl.selection import BEST_MODEL, SELECTION_LOG, greedy_success, validation_seeds
+from marl_nav.rl.selection import BEST_MODEL, SELECTION_LOG, greedy_summary, validation_seeds
 from marl_nav.rl.train import train
 from marl_nav.scenario import load_scenario
 from policies.dqn import DQNPlanner
@@ -61,7 +61,7 @@ def test_best_model_is_the_best_validated_snapshot(room, selected_run):
     assert summary["selection"]["best_val_success"] == pytest.approx(max(scores))
     # best_model.pt replays to its recorded validation score, and the planner prefers it in a run dir
     best = ckpt.load_model(out / BEST_MODEL)
-    score, _ = greedy_success(best, load_scenario(room), validation_seeds(50))
+    score = greedy_summary(best, load_scenario(room), validation_seeds(50))["success_rate"]
     assert score == pytest.approx(max(scores))
     obs = np.random.default_rng(0).random((32, 8), dtype=np.float32)
     np.testing.assert_array_equal(DQNPlanner(out).q_values(obs), best(torch.from_numpy(obs)).detach().numpy())
