@@ -31,7 +31,7 @@ import numpy as np
 
 import marl_nav
 from marl_nav import core
-from policies import RandomWalk
+from marl_nav.policies import RandomWalk
 
 MINIGRID_ID = "MiniGrid-Dynamic-Obstacles-16x16-v0"
 TARGET_VS_MINIGRID = 5.0  # the PettingZoo env must step at least this many times faster

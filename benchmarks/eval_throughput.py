@@ -20,9 +20,9 @@ import statistics
 import time
 
 from marl_nav import parallel_env, run_episode
-from marl_nav.evaluate import CHUNK, build_planner, cell_specs, eval_seeds, evaluate, make_pool, run_episodes
+from marl_nav.evaluation import CHUNK, build_planner, cell_specs, eval_seeds, evaluate, make_pool, run_episodes
+from marl_nav.policies.registry import PLANNERS
 from marl_nav.scenario import load_scenario
-from policies.registry import PLANNERS
 
 
 def harness(scenario, planner, seeds) -> int:

@@ -20,8 +20,8 @@ import time
 import numpy as np
 
 import marl_nav
-from policies.oracle import solve_all
-from policies.registry import make_planner
+from marl_nav.policies.oracle import solve_all
+from marl_nav.policies.registry import make_planner
 
 
 def parse_planner(spec: str) -> tuple[str, dict]:

@@ -11,9 +11,9 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from marl_nav import core
+from marl_nav.policies import ObstaclePolicy
 from marl_nav.scenario import Scenario
 from marl_nav.sim import RENDER_MODES, Sim
-from policies import ObstaclePolicy
 
 
 class NavParallelEnv(ParallelEnv):
@@ -222,7 +222,7 @@ def run_episode(env: NavParallelEnv, robot_policy, seed: int, record_frames: boo
     """Play one episode of `env` from `seed`; the scenario's obstacle policy drives the obstacles.
 
     `robot_policy` is either a planner (an object with `reset(scenario, state, seed)` and
-    `act(observation, state) -> action`, see `policies.Planner`) or a plain callable
+    `act(observation, state) -> action`, see `marl_nav.policies.Planner`) or a plain callable
     `observation -> action`. `state` is the core state of the one environment (`env.sim.state`);
     each planner documents which parts of it it uses.
     """

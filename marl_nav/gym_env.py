@@ -9,9 +9,9 @@ import numpy as np
 from gymnasium import spaces
 
 from marl_nav import core
+from marl_nav.policies import ObstaclePolicy
 from marl_nav.scenario import Scenario
 from marl_nav.sim import RENDER_MODES, Sim
-from policies import ObstaclePolicy
 
 
 class RobotEnv(gym.Env):

@@ -143,7 +143,7 @@ def write_report(
     files: Sequence[str],
 ) -> Path:
     """The reproduction report: setup, Table 1, Table 2, figures (relative paths), result files."""
-    from marl_nav.evaluate import atomic_write_text
+    from marl_nav.files import atomic_write_text
 
     oracle_rows = [s for s in table1_summaries if s["planner"] == "oracle"]
     bound = ", ".join(f"{s['scenario']} {pct(s['success'])}" for s in oracle_rows) or "not evaluated"

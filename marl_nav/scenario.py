@@ -15,7 +15,7 @@ S..............
 '''
 
 [obstacles]
-policy = "random_walk"   # obstacle behaviour, a name from policies.OBSTACLE_POLICIES
+policy = "random_walk"   # obstacle behaviour, a name from marl_nav.policies.OBSTACLE_POLICIES
 speed = 1                # k sub-moves per robot step
 positions = [[5, 1]]     # optional: more dynamic obstacles' start cells, besides the map's 'o'
 
@@ -43,6 +43,7 @@ import tomllib
 from collections import deque
 from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -50,7 +51,7 @@ import numpy as np
 
 from marl_nav.core import Params, Rewards, State, concat_states, make_state, seed_to_key
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIO_DIR = Path(str(resources.files("marl_nav.scenarios")))  # package data: the shipped TOML files
 SYMBOLS = {".": "free", "#": "static obstacle", "S": "start", "G": "goal", "o": "dynamic obstacle"}
 MAX_SPEED = 16
 MAX_SIDE = 256
@@ -471,7 +472,7 @@ def _is_int(value) -> bool:
 
 def _check_values(s: Scenario, where: str | None = None) -> None:
     """Range checks; `where` names the file (and any overrides) in messages."""
-    from policies import OBSTACLE_POLICIES
+    from marl_nav.policies import OBSTACLE_POLICIES
 
     src = where or s.source
     if not (_is_int(s.speed) and 1 <= s.speed <= MAX_SPEED):

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from marl_nav import core, render
+from marl_nav.policies import ObstaclePolicy, obstacle_policy
 from marl_nav.scenario import Scenario, load_scenario
-from policies import ObstaclePolicy, obstacle_policy
 
 RENDER_MODES = ("ansi", "rgb_array")
 

@@ -1,7 +1,14 @@
 """Behaviours shipped with marl-nav: obstacle policies, robot planners and trained checkpoints."""
 
-from policies.obstacles import OBSTACLE_POLICIES, Chase, ObstaclePolicy, RandomWalk, Stationary, obstacle_policy
-from policies.planner import Planner, RandomPlanner
+from marl_nav.policies.obstacles import (
+    OBSTACLE_POLICIES,
+    Chase,
+    ObstaclePolicy,
+    RandomWalk,
+    Stationary,
+    obstacle_policy,
+)
+from marl_nav.policies.planner import Planner, RandomPlanner
 
 __all__ = [
     "OBSTACLE_POLICIES",

@@ -26,7 +26,7 @@ from numba import njit
 
 from marl_nav import core
 from marl_nav.core import ROBOT_DELTAS
-from policies.planner import Planner
+from marl_nav.policies.planner import Planner
 
 
 def sensed_obstacles(state: core.State, radius: float) -> np.ndarray:

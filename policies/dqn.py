@@ -8,7 +8,7 @@ best on held-out training episodes, `marl_nav.rl.selection`) when the run has on
 final weights `model.pt`; name the file to pick one.
 
 ```python
-from policies.dqn import DQNPlanner
+from marl_nav.policies.dqn import DQNPlanner
 
 planner = DQNPlanner()                       # shipped paper checkpoint
 planner = DQNPlanner("runs/paper-s0")           # a run directory: its best_model.pt, else model.pt
@@ -20,15 +20,16 @@ actions = planner.act_batch(observations)   # (B, 8) -> (B,) int64, for batched 
 from __future__ import annotations
 
 from functools import cached_property
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from marl_nav.evaluate import single_threaded_torch
-from policies.planner import Planner
+from marl_nav.policies.planner import Planner
+from marl_nav.threads import single_threaded_torch
 
-CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
+CHECKPOINT_DIR = Path(str(resources.files("marl_nav.policies") / "checkpoints"))  # package data
 DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "paper-s0"
 
 
@@ -38,14 +39,10 @@ class DQNPlanner(Planner):
     name = "dqn"
 
     def __init__(self, checkpoint: str | Path | None = None):
-        from marl_nav.rl.checkpoint import MODEL, load_model
-        from marl_nav.rl.selection import BEST_MODEL
+        from marl_nav.models import load_model, model_file
 
-        path = Path(checkpoint) if checkpoint is not None else DEFAULT_CHECKPOINT
-        if path.is_dir():
-            path = path / BEST_MODEL if (path / BEST_MODEL).is_file() else path / MODEL
-        self.checkpoint = path
-        self.net = load_model(path)
+        self.checkpoint = model_file(checkpoint if checkpoint is not None else DEFAULT_CHECKPOINT)
+        self.net = load_model(self.checkpoint)
 
     @classmethod
     def from_network(cls, net: torch.nn.Module) -> DQNPlanner:

@@ -32,8 +32,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from marl_nav import core
-from policies.astar import free_moves, grid_distances, sensed_obstacles, sensing_radius
-from policies.planner import Planner
+from marl_nav.policies.astar import free_moves, grid_distances, sensed_obstacles, sensing_radius
+from marl_nav.policies.planner import Planner
 
 HEADINGS = ("euclidean", "geodesic")
 

@@ -28,8 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from marl_nav import core
-from policies.obstacles import RandomWalk, Stationary, obstacle_policy
-from policies.planner import Planner
+from marl_nav.policies.obstacles import RandomWalk, Stationary, obstacle_policy
+from marl_nav.policies.planner import Planner
 
 # Behaviours whose sub-moves are functions of (episode key, t, own position) only.
 ROBOT_INDEPENDENT = (RandomWalk, Stationary)

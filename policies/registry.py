@@ -6,7 +6,7 @@ the factory, so `import policies` stays light:
 
 ```python
 def _dqn(**kwargs):
-    from policies.dqn import DQNPlanner  # torch only when asked for
+    from marl_nav.policies.dqn import DQNPlanner  # torch only when asked for
 
     return DQNPlanner(**kwargs)
 
@@ -20,10 +20,10 @@ import inspect
 from collections.abc import Callable
 from typing import Any
 
-from policies.astar import AStarPlanner
-from policies.dwa import DWAPlanner
-from policies.oracle import OraclePlanner
-from policies.planner import Planner, RandomPlanner
+from marl_nav.policies.astar import AStarPlanner
+from marl_nav.policies.dwa import DWAPlanner
+from marl_nav.policies.oracle import OraclePlanner
+from marl_nav.policies.planner import Planner, RandomPlanner
 
 PLANNERS: dict[str, Callable[..., Planner]] = {
     "random": RandomPlanner,
@@ -34,7 +34,7 @@ PLANNERS: dict[str, Callable[..., Planner]] = {
 
 
 def _dqn(checkpoint: str | None = None) -> Planner:
-    from policies.dqn import DQNPlanner  # torch only when asked for
+    from marl_nav.policies.dqn import DQNPlanner  # torch only when asked for
 
     return DQNPlanner(checkpoint)
 

@@ -12,9 +12,9 @@ import pytest
 from PIL import Image
 
 from marl_nav import cli, load_scenario, parallel_env, run_episode
+from marl_nav.policies import RandomPlanner
+from marl_nav.policies.registry import PLANNERS, make_planner
 from marl_nav.scenario import shortest_path_length
-from policies import RandomPlanner
-from policies.registry import PLANNERS, make_planner
 
 EPISODE_LINE = re.compile(r"^episode +(\d+) +seed +(\d+) +(\w+) +steps +(\d+) +return +([-+][\d.]+)$", re.M)
 SUMMARY = re.compile(

@@ -2,12 +2,14 @@
 
 import csv
 import json
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from marl_nav import core
-from marl_nav.evaluate import (
+from marl_nav.evaluation import (
     EVAL_SEED_BASE,
     Cell,
     Episodes,
@@ -20,8 +22,8 @@ from marl_nav.evaluate import (
     summarize_all,
     write_results,
 )
+from marl_nav.policies import RandomPlanner
 from marl_nav.scenario import load_scenario, parse_scenario
-from policies import RandomPlanner
 
 
 class StaircaseSeeker:
@@ -215,10 +217,9 @@ def _training_seeds(seed: int, num_envs: int, episodes: int) -> np.ndarray:
 
 
 def test_training_seeds_are_disjoint_from_the_test_seeds():
-    from marl_nav.evaluate import EVAL_SEED_LIMIT
+    from marl_nav.evaluation import EVAL_SEED_LIMIT, VALIDATION_SEED_BASE
     from marl_nav.rl import NavEnv
     from marl_nav.rl.config import preset
-    from marl_nav.rl.selection import VALIDATION_SEED_BASE
 
     # the replica of the seed chain is NavEnv's own, reset after reset
     env = NavEnv("train", batch_size=[3], seed=0)
@@ -234,5 +235,23 @@ def test_training_seeds_are_disjoint_from_the_test_seeds():
         for seed in range(5):  # the shipped checkpoint is paper-s0; seeds 0-4 cover the seed studies
             seeds = _training_seeds(seed, cfg.num_envs, cfg.episodes)
             assert not ((seeds >= lo) & (seeds < hi)).any(), (name, seed)
-            # nor the validation seeds of snapshot selection (marl_nav.rl.selection)
+            # nor the validation seeds of snapshot selection (marl_nav.evaluation.seeds)
             assert not ((seeds >= VALIDATION_SEED_BASE) & (seeds < VALIDATION_SEED_BASE + 10**6)).any(), (name, seed)
+
+
+def _mask_timing(name: str, text: str) -> str:
+    """Result files with the one measured (machine-dependent) value, plan_ms_per_step, blanked."""
+    if name.endswith(".json"):
+        return re.sub(r'"plan_ms_per_step": [^,\n]*', '"plan_ms_per_step": null', text)
+    return "\n".join(line.rsplit(",", 1)[0] + ",-" for line in text.splitlines()) + "\n"
+
+
+def test_result_files_are_byte_identical_to_the_stored_reference(tmp_path):
+    # tests/data/evaluation was written before the harness was split into marl_nav.evaluation's
+    # modules (same cells, seeds and planners); a change of behaviour or format shows up here
+    specs = cell_specs(["A", "C"], ["astar", "dwa", "oracle", "random", "dqn"], speeds=[1, 3])
+    cells = evaluate(specs, episodes=30, workers=1, progress=False)
+    write_results(tmp_path, "cell", summarize_all(cells), cells, meta={"what": "reference"})
+    reference = Path(__file__).parent / "data" / "evaluation"
+    for name in ("cell.json", "cell.csv"):
+        assert _mask_timing(name, (tmp_path / name).read_text()) == (reference / name).read_text(), name

@@ -5,11 +5,11 @@ import pytest
 
 import marl_nav
 from marl_nav import core
+from marl_nav.policies import RandomPlanner, obstacle_policy
+from marl_nav.policies.astar import AStarPlanner
+from marl_nav.policies.dwa import DWAPlanner
+from marl_nav.policies.oracle import OraclePlanner, solve, solve_all
 from marl_nav.scenario import parse_scenario
-from policies import RandomPlanner, obstacle_policy
-from policies.astar import AStarPlanner
-from policies.dwa import DWAPlanner
-from policies.oracle import OraclePlanner, solve, solve_all
 
 
 def tiny(picture: str, speed: int = 1, max_steps: int = 12, policy: str = "random_walk"):

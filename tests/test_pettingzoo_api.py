@@ -6,7 +6,7 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import marl_nav
 from marl_nav.core import Outcome
-from policies import RandomWalk
+from marl_nav.policies import RandomWalk
 
 pytestmark = pytest.mark.filterwarnings("error")  # a checker's warning is a failure
 

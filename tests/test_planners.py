@@ -8,10 +8,10 @@ import pytest
 
 import marl_nav
 from marl_nav import core
+from marl_nav.policies.astar import AStarPlanner, astar, reach_counts
+from marl_nav.policies.dwa import DWAConfig, DWAPlanner
+from marl_nav.policies.registry import make_planner, planner_names
 from marl_nav.scenario import parse_scenario
-from policies.astar import AStarPlanner, astar, reach_counts
-from policies.dwa import DWAConfig, DWAPlanner
-from policies.registry import make_planner, planner_names
 
 OPEN_7 = "\n".join(["......G", *["......."] * 5, "S.o...."])
 

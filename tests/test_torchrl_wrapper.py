@@ -11,7 +11,7 @@ from torchrl.envs.utils import check_env_specs
 
 import marl_nav
 from marl_nav.core import Outcome
-from policies import RandomWalk
+from marl_nav.policies import RandomWalk
 
 # TorchRL warns when PettingZoo is not the version it is written against: a warning fails here
 pytestmark = pytest.mark.filterwarnings("error")

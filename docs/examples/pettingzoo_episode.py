@@ -2,7 +2,7 @@
 
 The robot steps toward the goal along the axis with the larger gap, sidestepping when its
 LiDAR reads an obstacle in the adjacent cell; each obstacle agent gets its sub-moves from
-`policies.RandomWalk` applied to its own observation (what the scenario would do if its action
+`marl_nav.policies.RandomWalk` applied to its own observation (what the scenario would do if its action
 were left out). Run: `python docs/examples/pettingzoo_episode.py [--scenario B] [--seed 3]`.
 """
 
@@ -12,7 +12,7 @@ import numpy as np
 
 import marl_nav
 from marl_nav.core import Action
-from policies import RandomWalk
+from marl_nav.policies import RandomWalk
 
 # the robot's observation (paper eq. 1): x/W, y/H, goal x/W, goal y/H, LiDAR front (+y), back (-y), right (+x), left (-x)
 LIDAR_OF_ACTION = {Action.UP: 4, Action.DOWN: 5, Action.RIGHT: 6, Action.LEFT: 7}

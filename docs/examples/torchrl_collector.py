@@ -22,7 +22,7 @@ from torchrl.modules import MLP, EGreedyModule, QValueModule
 
 import marl_nav
 from marl_nav.core import Outcome
-from policies import RandomWalk
+from marl_nav.policies import RandomWalk
 
 # LiDAR entry of the robot observation that looks where each action goes: right +x, left -x, up +y, down -y
 LIDAR_AHEAD = torch.tensor([6, 7, 4, 5])

@@ -43,7 +43,7 @@ def add_eval_arguments(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument(
         "--planners",
         default=",".join(DEFAULT_PLANNERS),
-        help=f"comma-separated planners to evaluate (default {','.join(DEFAULT_PLANNERS)}); see policies.registry",
+        help=f"comma-separated planners to evaluate (default {','.join(DEFAULT_PLANNERS)}); see marl_nav.policies.registry",
     )
     p.add_argument(
         "--policy",
@@ -88,7 +88,7 @@ def scenario_overrides(args) -> dict:
 
 def planners_from_args(args) -> list[str]:
     """--planners plus every --policy, without repeats, checked against the registry."""
-    from marl_nav.evaluate import check_planners
+    from marl_nav.evaluation import check_planners
 
     names = [n.strip() for n in args.planners.split(",") if n.strip()]
     for item in args.policy:
@@ -116,7 +116,7 @@ def planner_kwargs_from_args(args, planners: list[str]) -> dict[str, dict]:
         if not Path(args.checkpoint).exists():
             raise FileNotFoundError(f"--checkpoint {args.checkpoint}: no such file or folder")
         kwargs.setdefault("dqn", {})["checkpoint"] = str(args.checkpoint)
-    from policies.registry import make_planner
+    from marl_nav.policies.registry import make_planner
 
     for name in planners:  # a wrong keyword or a missing checkpoint fails here, in one line, before any work
         make_planner(name, **kwargs.get(name, {}))
@@ -145,7 +145,7 @@ def command_line(args) -> str:
 
 def meta_of(args, **extra) -> dict:
     """The settings recorded beside results."""
-    from marl_nav.evaluate import EVAL_SEED_BASE
+    from marl_nav.evaluation import EVAL_SEED_BASE
 
     return {
         "command": command_line(args),
@@ -156,7 +156,7 @@ def meta_of(args, **extra) -> dict:
 
 
 def run(args) -> int:
-    from marl_nav.evaluate import cell_specs, evaluate, summarize_all, write_results
+    from marl_nav.evaluation import cell_specs, evaluate, summarize_all, write_results
     from marl_nav.report import table1
     from marl_nav.scenario import load_scenario
 

@@ -25,7 +25,7 @@ END_MARKERS = {"success": "*", "timeout": "s"}  # anything else is a collision: 
 
 
 def add_parser(subparsers) -> None:
-    from marl_nav.evaluate import EVAL_SEED_BASE
+    from marl_nav.evaluation import EVAL_SEED_BASE
 
     p = subparsers.add_parser(
         "render",
@@ -140,7 +140,7 @@ def episode_gif(scenario, planner, label: str, seed: int, path: str | Path, fps:
 
 def run(args) -> int:
     from marl_nav.commands.compare import planner_kwargs_from_args
-    from marl_nav.evaluate import build_planner, check_planners
+    from marl_nav.evaluation import build_planner, check_planners
     from marl_nav.scenario import load_scenario
 
     what = split_names(args.only, "--only")

@@ -33,7 +33,7 @@ from marl_nav.commands.stress import DEFAULT_SCENARIO, DEFAULT_SPEEDS, parse_spe
 
 
 def add_parser(subparsers) -> None:
-    from marl_nav.evaluate import EVAL_SEED_BASE
+    from marl_nav.evaluation import EVAL_SEED_BASE
 
     p = subparsers.add_parser(
         "reproduce",
@@ -72,7 +72,7 @@ def run(args) -> int:
 
     from marl_nav.commands.render import environments_figure, episode_gif, trajectories_figure
     from marl_nav.commands.stress import stress_figure
-    from marl_nav.evaluate import (
+    from marl_nav.evaluation import (
         EVAL_SEED_BASE,
         auto_workers,
         build_planner,

@@ -16,8 +16,8 @@ from collections import Counter
 
 from tqdm import tqdm
 
-from policies import OBSTACLE_POLICIES
-from policies.registry import make_planner, planner_names
+from marl_nav.policies import OBSTACLE_POLICIES
+from marl_nav.policies.registry import make_planner, planner_names
 
 OUTCOMES = ("success", "collision", "timeout")
 
@@ -33,7 +33,7 @@ def add_parser(subparsers) -> None:
     p.add_argument(
         "--policy",
         default="random",
-        help=f"robot planner, a name from policies.registry.PLANNERS: {', '.join(planner_names())} (default random)",
+        help=f"robot planner, a name from marl_nav.policies.registry.PLANNERS: {', '.join(planner_names())} (default random)",
     )
     p.add_argument(
         "--policy-arg",

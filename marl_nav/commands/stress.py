@@ -106,7 +106,7 @@ def stress_figure(summaries: Sequence[dict], path: str | Path, scenario: str) ->
 
 
 def run(args) -> int:
-    from marl_nav.evaluate import cell_specs, evaluate, summarize_all, write_results
+    from marl_nav.evaluation import cell_specs, evaluate, summarize_all, write_results
     from marl_nav.report import table2, table2_details
     from marl_nav.scenario import load_scenario
 

@@ -14,7 +14,6 @@ A missing, truncated or mismatched file raises a one-line error naming the file 
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 
@@ -22,91 +21,21 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from marl_nav.plotting import atomic_write
+from marl_nav.models import (
+    CHECKPOINT,
+    CHECKPOINT_FORMAT,
+    MODEL,
+    VERSION,
+    CheckpointError,
+    atomic_torch_save,
+    check_format,
+    model_payload,
+    torch_load,
+)
 from marl_nav.rl.config import TrainConfig
 
-CHECKPOINT, MODEL = "checkpoint.pt", "model.pt"
-CHECKPOINT_FORMAT, MODEL_FORMAT, VERSION = "marl-nav/dqn-checkpoint", "marl-nav/dqn-model", 1
 # Fields a resumed run may change; any other difference makes the checkpoint a mismatch.
 RESUMABLE_CHANGES = {"episodes", "max_env_steps", "checkpoint_every", "eval_episodes", "eval_scenarios", "threads"}
-
-
-class CheckpointError(ValueError):
-    """A checkpoint file is missing, unreadable or does not fit; the message names the file."""
-
-
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write to a temporary file in the same directory, then rename it over `path`."""
-    return atomic_write(path, lambda tmp: tmp.write_bytes(data))
-
-
-def atomic_torch_save(obj, path: str | Path) -> Path:
-    """`torch.save` atomically. Serialized in memory first: saved to a file, torch names the
-    archive's records after that (temporary) file, and equal weights would differ in bytes."""
-    buf = io.BytesIO()
-    torch.save(obj, buf)
-    return atomic_write_bytes(path, buf.getvalue())
-
-
-def _torch_load(path: Path, what: str) -> dict:
-    if not path.is_file():
-        raise CheckpointError(f"{path}: {what} not found")
-    try:
-        obj = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # truncated zip, bad magic, unsafe pickle content...
-        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        # torch's weights-only refusal goes on to suggest weights_only=False: not advice we give
-        reason = reason.split(". In PyTorch")[0]
-        raise CheckpointError(f"{path}: unreadable {what} (truncated or corrupted?): {reason}") from None
-    if not isinstance(obj, dict):
-        raise CheckpointError(f"{path}: not a marl-nav {what} (got {type(obj).__name__})")
-    return obj
-
-
-def _check_format(obj: dict, path: Path, fmt: str, keys: tuple[str, ...]) -> None:
-    if obj.get("format") != fmt:
-        raise CheckpointError(f"{path}: not a {fmt} file (format {obj.get('format')!r})")
-    if obj.get("version") != VERSION:
-        raise CheckpointError(f"{path}: version {obj.get('version')!r} is not supported; allowed: {VERSION}")
-    missing = [k for k in keys if k not in obj]
-    if missing:
-        raise CheckpointError(f"{path}: missing entries {', '.join(missing)}")
-
-
-# ---------------------------------------------------------------------------------------------
-# the Q-network alone
-
-
-def model_payload(q_net: torch.nn.Module, cfg: TrainConfig) -> dict:
-    layers = [m for m in q_net.modules() if isinstance(m, torch.nn.Linear)]
-    return {
-        "format": MODEL_FORMAT,
-        "version": VERSION,
-        "obs_dim": layers[0].in_features,
-        "n_actions": layers[-1].out_features,
-        "hidden": [m.out_features for m in layers[:-1]],
-        "state_dict": {k: v.detach().clone() for k, v in q_net.state_dict().items()},
-    }
-
-
-def load_model(path: str | Path) -> torch.nn.Module:
-    """The Q-network (an MLP in eval mode) saved in a `model.pt` (or a full `checkpoint.pt`)."""
-    from marl_nav.rl.factories import make_q_network
-
-    path = Path(path)
-    obj = _torch_load(path, "model file")
-    if obj.get("format") == CHECKPOINT_FORMAT:
-        obj = obj.get("model", {})
-    _check_format(obj, path, MODEL_FORMAT, ("obs_dim", "n_actions", "hidden", "state_dict"))
-    cfg = TrainConfig(hidden=tuple(obj["hidden"]))
-    net = make_q_network(cfg, obj["obs_dim"], obj["n_actions"])
-    try:
-        net.load_state_dict(obj["state_dict"])
-    except RuntimeError as err:
-        raise CheckpointError(
-            f"{path}: weights do not fit an MLP {obj['hidden']}: {str(err).splitlines()[0]}"
-        ) from None
-    return net.eval()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -178,7 +107,7 @@ def save_checkpoint(
             "torch": torch.get_rng_state(),
             "numpy": [np_state[0], torch.from_numpy(np_state[1].astype(np.int64)), *np_state[2:]],
         },
-        "model": model_payload(q_net, cfg),
+        "model": model_payload(q_net),
         "selection": selection or {},
     }
     atomic_torch_save(state, out / CHECKPOINT)
@@ -188,8 +117,8 @@ def save_checkpoint(
 def load_checkpoint(path: str | Path, cfg: TrainConfig) -> dict:
     """Read and check a checkpoint.pt against the config of the run resuming it."""
     path = Path(path)
-    state = _torch_load(path, "checkpoint")
-    _check_format(
+    state = torch_load(path, "checkpoint")
+    check_format(
         state,
         path,
         CHECKPOINT_FORMAT,

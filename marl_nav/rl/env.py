@@ -44,8 +44,8 @@ from torchrl.data import Bounded, Categorical, Composite, OneHot, Unbounded
 from torchrl.envs import EnvBase
 
 from marl_nav import core
+from marl_nav.policies import ObstaclePolicy, obstacle_policy
 from marl_nav.scenario import Scenario, load_scenario
-from policies import ObstaclePolicy, obstacle_policy
 
 ROBOT, OBSTACLE = "robot", "obstacle"  # group names, as PettingZooWrapper derives them
 _CPU = torch.device("cpu")

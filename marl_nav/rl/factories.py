@@ -14,7 +14,6 @@ import warnings
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictSequential
-from torch import nn
 from torchrl.collectors import Collector
 from torchrl.data import (
     Composite,
@@ -26,6 +25,7 @@ from torchrl.envs import MultiStepTransform
 from torchrl.modules import MLP, EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
+from marl_nav.models import q_network
 from marl_nav.rl.config import TrainConfig
 from marl_nav.rl.modules import direct_writes, obstacle_module
 from marl_nav.scenario import Scenario, load_scenario
@@ -70,7 +70,7 @@ def make_env(cfg: TrainConfig, seed: int, num_envs: int | None = None, scenario:
 
 def make_q_network(cfg: TrainConfig, obs_dim: int = 8, n_actions: int = 4) -> MLP:
     """The Q-network: an MLP obs_dim - hidden... - n_actions with ReLU (paper 8-128-64-4), linear output."""
-    return MLP(in_features=obs_dim, out_features=n_actions, num_cells=list(cfg.hidden), activation_class=nn.ReLU)
+    return q_network(obs_dim, n_actions, cfg.hidden)
 
 
 def make_model(cfg: TrainConfig, env) -> QValueActor:

@@ -3,7 +3,7 @@
 The robot's actor and the obstacles' behaviour are two `TensorDictModule`s in one
 `TensorDictSequential`: the actor writes ("robot", "action"), the obstacle module reads
 ("obstacle", "observation") and writes ("obstacle", "action"). Which obstacle module runs is
-configuration, never a code change: a registered name (`policies.OBSTACLE_POLICIES`:
+configuration, never a code change: a registered name (`marl_nav.policies.OBSTACLE_POLICIES`:
 "random_walk", "stationary", "chase"), the path of a learned policy saved as an `ObstacleMLP`
 checkpoint (`save_obstacle_policy`; loaded with `torch.load(weights_only=True)`), or an import
 reference "package.module:attr" to any other behaviour (an `ObstaclePolicy`, an `nn.Module`
@@ -24,7 +24,7 @@ from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequ
 from torchrl.modules import MLP
 
 from marl_nav.core import N_SUBMOVES
-from policies import OBSTACLE_POLICIES, ObstaclePolicy, obstacle_policy
+from marl_nav.policies import OBSTACLE_POLICIES, ObstaclePolicy, obstacle_policy
 
 CHECKPOINT_FORMAT = "marl_nav.obstacle_mlp"
 CHECKPOINT_VERSION = 1

@@ -24,26 +24,19 @@ import numpy as np
 import torch
 
 from marl_nav import core
+from marl_nav.evaluation import run_batched_episodes, validation_seeds
+from marl_nav.files import atomic_write_bytes
+from marl_nav.models import BEST_MODEL, atomic_torch_save, model_payload
+from marl_nav.policies.dqn import DQNPlanner
 from marl_nav.scenario import Scenario
 
-BEST_MODEL, SELECTION_LOG = "best_model.pt", "selection.csv"
-VALIDATION_SEED_BASE = 2_000_000  # above every test seed (1_000_000 + i, i < 1_000_000)
+SELECTION_LOG = "selection.csv"
 COLUMNS = ["episode", "env_steps", "val_success", "val_mean_steps", "best"]
-
-
-def validation_seeds(n: int) -> np.ndarray:
-    """The frozen validation seeds: 2_000_000, 2_000_001, ..., 2_000_000 + n - 1."""
-    if n < 1:
-        raise ValueError(f"validation episodes must be >= 1, got {n}")
-    return VALIDATION_SEED_BASE + np.arange(n, dtype=np.int64)
 
 
 def greedy_summary(q_net: torch.nn.Module, scenario: Scenario, seeds: np.ndarray) -> dict:
     """The greedy network on `seeds` of `scenario` (batched): episodes, successes, success_rate and
     mean_steps, the mean length of the successful episodes (None without one: strict JSON)."""
-    from marl_nav.evaluate import run_batched_episodes
-    from policies.dqn import DQNPlanner
-
     episodes = run_batched_episodes(scenario, DQNPlanner.from_network(q_net), seeds)
     success = episodes.outcome == core.Outcome.SUCCESS
     return {
@@ -77,8 +70,6 @@ class Selection:
 
     def evaluate(self, q_net: torch.nn.Module, cfg, episode: int, env_steps: int) -> dict:
         """Validate the current weights; write best_model.pt if they beat every earlier snapshot."""
-        from marl_nav.rl.checkpoint import model_payload
-
         was_training = q_net.training
         q_net.eval()
         result = greedy_summary(q_net, self.scenario, self.seeds)
@@ -87,7 +78,7 @@ class Selection:
         best = success > self.best_success
         if best:
             self.best_success, self.best_episode = success, episode
-            self.best_payload = dict(model_payload(q_net, cfg), episode=episode, val_success=success)
+            self.best_payload = dict(model_payload(q_net), episode=episode, val_success=success)
             self._write_best()
         row = {
             "episode": episode,
@@ -101,13 +92,9 @@ class Selection:
         return row
 
     def _write_best(self) -> None:
-        from marl_nav.rl.checkpoint import atomic_torch_save
-
         atomic_torch_save(self.best_payload, self.out / BEST_MODEL)
 
     def _write_log(self) -> None:
-        from marl_nav.rl.checkpoint import atomic_write_bytes
-
         buf = io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
         writer.writeheader()

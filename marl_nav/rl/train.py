@@ -29,6 +29,8 @@ import torch
 from tqdm import tqdm
 
 from marl_nav import core
+from marl_nav.files import atomic_write_bytes
+from marl_nav.models import BEST_MODEL, load_model
 from marl_nav.rl import checkpoint as ckpt
 from marl_nav.rl import factories as F
 from marl_nav.rl.config import TrainConfig
@@ -58,7 +60,7 @@ class EpisodeLog:
         writer = csv.DictWriter(buf, fieldnames=LOG_COLUMNS, lineterminator="\n")
         writer.writeheader()
         writer.writerows(self.rows)
-        ckpt.atomic_write_bytes(self.path, buf.getvalue().encode())
+        atomic_write_bytes(self.path, buf.getvalue().encode())
 
     @staticmethod
     def read(path: Path) -> list[dict]:
@@ -105,7 +107,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
         wall_before = state["wall_seconds"]
         log.rows = EpisodeLog.read(out / "log.csv")[: counters["episode"]]
     else:
-        ckpt.atomic_write_bytes(out / "config.json", cfg.to_json().encode())
+        atomic_write_bytes(out / "config.json", cfg.to_json().encode())
     selection = Selection(
         out, scenario, cfg.select_every, cfg.select_episodes, state.get("selection") if resume else None
     )
@@ -240,9 +242,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     evaluation = evaluate_greedy(q_net, cfg) if cfg.eval_episodes else {}
     best_evaluation = {}
     if cfg.eval_episodes and selection.best_payload is not None:
-        from marl_nav.rl.checkpoint import load_model
-
-        best_evaluation = evaluate_greedy(load_model(out / "best_model.pt"), cfg)
+        best_evaluation = evaluate_greedy(load_model(out / BEST_MODEL), cfg)
     summary = {
         "episodes": counters["episode"],
         "env_steps": counters["env_steps"],
@@ -255,13 +255,13 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
         "evaluation_best": best_evaluation,  # the selected weights (best_model.pt)
         "timeline": timeline,
     }
-    ckpt.atomic_write_bytes(out / "summary.json", json.dumps(summary, indent=2).encode())
+    atomic_write_bytes(out / "summary.json", json.dumps(summary, indent=2).encode())
     return summary
 
 
 def evaluate_greedy(q_net: torch.nn.Module, cfg: TrainConfig) -> dict:
     """Greedy success rate and mean steps of successful episodes on each test map (batched)."""
-    from marl_nav.evaluate import eval_seeds
+    from marl_nav.evaluation import eval_seeds
 
     seeds = eval_seeds(cfg.eval_episodes)
     return {name: greedy_summary(q_net, F.make_scenario(cfg, name), seeds) for name in cfg.eval_scenarios}

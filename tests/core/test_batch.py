@@ -5,8 +5,8 @@ import pytest
 
 from marl_nav import core, parallel_env
 from marl_nav.core import Outcome
+from marl_nav.policies import RandomWalk
 from marl_nav.scenario import load_scenario
-from policies import RandomWalk
 
 from .helpers import world
 

@@ -6,8 +6,8 @@ from hypothesis import strategies as st
 
 from marl_nav import core
 from marl_nav.core import COLLISIONS, Outcome
+from marl_nav.policies import RandomWalk
 from marl_nav.scenario import ScenarioError, parse_scenario
-from policies import RandomWalk
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -5,8 +5,8 @@ import pytest
 
 from marl_nav import core, parallel_env, run_episode
 from marl_nav.core import Outcome
+from marl_nav.policies import RandomPlanner, RandomWalk
 from marl_nav.scenario import load_scenario, parse_scenario
-from policies import RandomPlanner, RandomWalk
 
 
 def play(scenario, seed: int, robot_actions):

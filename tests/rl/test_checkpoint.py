@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import torch
 
-from marl_nav import cli
+from marl_nav import cli, models
+from marl_nav.policies.dqn import DQNPlanner
 from marl_nav.rl import checkpoint as ckpt
 from marl_nav.rl.config import preset
 from marl_nav.rl.train import train
-from policies.dqn import DQNPlanner
 
 
 def room_config(room, **kw):
@@ -27,7 +27,7 @@ def full_run(room, tmp_path_factory):
 
 
 def test_model_round_trip(full_run):
-    net = ckpt.load_model(full_run / ckpt.MODEL)
+    net = models.load_model(full_run / models.MODEL)
     state = torch.load(full_run / ckpt.CHECKPOINT, weights_only=True)
     # model.pt holds exactly the online network of the final checkpoint
     for key, value in state["model"]["state_dict"].items():
@@ -39,7 +39,7 @@ def test_model_round_trip(full_run):
     np.testing.assert_array_equal(planner.act_batch(obs), q.argmax(1))
     assert planner.act(obs[3], None) == int(q[3].argmax())
     # the full checkpoint also loads as a model
-    reloaded = ckpt.load_model(full_run / ckpt.CHECKPOINT)
+    reloaded = models.load_model(full_run / ckpt.CHECKPOINT)
     np.testing.assert_array_equal(reloaded(torch.from_numpy(obs)).detach().numpy(), q)
 
 
@@ -51,8 +51,8 @@ def test_resume_continues_the_episode_count_and_the_curve_exactly(room, full_run
     summary = train(cfg, tmp_path, resume=True, progress=False)
     assert summary["episodes"] == 40
     assert (tmp_path / "log.csv").read_text() == (full_run / "log.csv").read_text()
-    a = torch.load(tmp_path / ckpt.MODEL, weights_only=True)["state_dict"]
-    b = torch.load(full_run / ckpt.MODEL, weights_only=True)["state_dict"]
+    a = torch.load(tmp_path / models.MODEL, weights_only=True)["state_dict"]
+    b = torch.load(full_run / models.MODEL, weights_only=True)["state_dict"]
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
@@ -61,24 +61,24 @@ def test_truncated_missing_and_foreign_files_give_one_line_errors(full_run, tmp_
     truncated = tmp_path / "truncated.pt"
     truncated.write_bytes(data[: len(data) // 2])
     with pytest.raises(
-        ckpt.CheckpointError, match=r"truncated\.pt: unreadable checkpoint \(truncated or corrupted\?\)"
+        models.CheckpointError, match=r"truncated\.pt: unreadable checkpoint \(truncated or corrupted\?\)"
     ):
         ckpt.load_checkpoint(truncated, room_config("x"))
-    with pytest.raises(ckpt.CheckpointError, match=r"nothing\.pt: model file not found"):
-        ckpt.load_model(tmp_path / "nothing.pt")
+    with pytest.raises(models.CheckpointError, match=r"nothing\.pt: model file not found"):
+        models.load_model(tmp_path / "nothing.pt")
     foreign = tmp_path / "foreign.pt"
     torch.save({"weights": torch.zeros(3)}, foreign)
-    with pytest.raises(ckpt.CheckpointError, match=r"foreign\.pt: not a marl-nav/dqn-model file"):
-        ckpt.load_model(foreign)
+    with pytest.raises(models.CheckpointError, match=r"foreign\.pt: not a marl-nav/dqn-model file"):
+        models.load_model(foreign)
     garbage = tmp_path / "garbage.pt"
     garbage.write_bytes(b"not a checkpoint at all")
-    with pytest.raises(ckpt.CheckpointError, match="garbage.pt: unreadable") as err:
+    with pytest.raises(models.CheckpointError, match="garbage.pt: unreadable") as err:
         DQNPlanner(garbage)
     assert "\n" not in str(err.value)
 
 
 def test_mismatched_config_is_named(room, full_run):
-    with pytest.raises(ckpt.CheckpointError, match=r"different config: hidden=\(128, 64\) \(now \(64,\)\)"):
+    with pytest.raises(models.CheckpointError, match=r"different config: hidden=\(128, 64\) \(now \(64,\)\)"):
         ckpt.load_checkpoint(full_run / ckpt.CHECKPOINT, room_config(room, hidden=(64,)))
     # the episode budget may grow on resume
     ckpt.load_checkpoint(full_run / ckpt.CHECKPOINT, room_config(room, episodes=100))

@@ -16,6 +16,7 @@ from torchrl.modules import MLP, EGreedyModule, QValueActor
 
 import marl_nav
 from marl_nav.core import Outcome
+from marl_nav.policies import Chase, RandomWalk
 from marl_nav.rl import NavEnv
 from marl_nav.rl.modules import (
     ObstacleMLP,
@@ -26,7 +27,6 @@ from marl_nav.rl.modules import (
     save_obstacle_policy,
 )
 from marl_nav.scenario import parse_scenario
-from policies import Chase, RandomWalk
 
 pytestmark = pytest.mark.filterwarnings("error")
 

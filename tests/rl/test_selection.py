@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 import torch
 
-from marl_nav.evaluate import EVAL_SEED_BASE, EVAL_SEED_LIMIT, eval_seeds
-from marl_nav.rl import checkpoint as ckpt
+from marl_nav import models
+from marl_nav.evaluation import EVAL_SEED_BASE, EVAL_SEED_LIMIT, eval_seeds, validation_seeds
+from marl_nav.models import BEST_MODEL
+from marl_nav.policies.dqn import DQNPlanner
 from marl_nav.rl.config import preset
-from marl_nav.rl.selection import BEST_MODEL, SELECTION_LOG, greedy_summary, validation_seeds
+from marl_nav.rl.selection import SELECTION_LOG, greedy_summary
 from marl_nav.rl.train import train
 from marl_nav.scenario import load_scenario
-from policies.dqn import DQNPlanner
 
 
 def room_config(room, **kw):
@@ -46,7 +47,7 @@ def test_selection_does_not_change_training(room, selected_run, tmp_path):
     out, _ = selected_run
     train(room_config(room, select_every=0), tmp_path, progress=False)
     assert (tmp_path / "log.csv").read_text() == (out / "log.csv").read_text()
-    assert (tmp_path / ckpt.MODEL).read_bytes() == (out / ckpt.MODEL).read_bytes()  # equal weights, equal files
+    assert (tmp_path / models.MODEL).read_bytes() == (out / models.MODEL).read_bytes()  # equal weights, equal files
     assert not (tmp_path / BEST_MODEL).exists() and not (tmp_path / SELECTION_LOG).exists()
 
 
@@ -60,7 +61,7 @@ def test_best_model_is_the_best_validated_snapshot(room, selected_run):
     assert summary["selection"]["best_episode"] == int(rows[first_best]["episode"])
     assert summary["selection"]["best_val_success"] == pytest.approx(max(scores))
     # best_model.pt replays to its recorded validation score, and the planner prefers it in a run dir
-    best = ckpt.load_model(out / BEST_MODEL)
+    best = models.load_model(out / BEST_MODEL)
     score = greedy_summary(best, load_scenario(room), validation_seeds(50))["success_rate"]
     assert score == pytest.approx(max(scores))
     obs = np.random.default_rng(0).random((32, 8), dtype=np.float32)

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from marl_nav.core import Outcome
-from marl_nav.evaluate import run_episodes
+from marl_nav.evaluation import run_episodes
+from marl_nav.policies import RandomPlanner
+from marl_nav.policies.dqn import DQNPlanner
 from marl_nav.rl import factories as F
 from marl_nav.rl.config import PRESETS, TrainConfig, preset
 from marl_nav.rl.train import LOG_COLUMNS, train
 from marl_nav.scenario import load_scenario
-from policies import RandomPlanner
-from policies.dqn import DQNPlanner
 
 # A 6 x 6 room with one random walker: a policy must learn to go right and up.
 TINY = '''
