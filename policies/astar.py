@@ -227,9 +227,13 @@ class AStarPlanner(Planner):
         self.goal = state.goal[0].copy()
         self.static_distance = grid_distances(self.walls, self.goal)
 
+    def sense(self, observation, state) -> np.ndarray:
+        """(M, 2) cells of the dynamic obstacles this planner senses now (step 1 of the module docstring)."""
+        return sensed_obstacles(state, self.radius)
+
     def act(self, observation, state) -> int:
         robot = state.robot[0]
-        counts = reach_counts(self.walls, self.goal, sensed_obstacles(state, self.radius), self.speed)
+        counts = reach_counts(self.walls, self.goal, self.sense(observation, state), self.speed)
         path = astar(self.walls | (counts > 0), robot, self.goal)
         self.last_fallback = not path
         if path:

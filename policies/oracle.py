@@ -30,6 +30,7 @@ import numpy as np
 from marl_nav import core
 from marl_nav.policies.obstacles import RandomWalk, Stationary, obstacle_policy
 from marl_nav.policies.planner import Planner
+from marl_nav.policies.reach import advance, move_table
 
 # Behaviours whose sub-moves are functions of (episode key, t, own position) only.
 ROBOT_INDEPENDENT = (RandomWalk, Stationary)
@@ -57,16 +58,6 @@ def _policy(scenario, policy=None):
     return policy
 
 
-def _neighbours(layer: np.ndarray) -> np.ndarray:
-    """(..., W, H) bool: cells one robot move away from a True cell of `layer`."""
-    out = np.zeros_like(layer)
-    out[..., 1:, :] |= layer[..., :-1, :]
-    out[..., :-1, :] |= layer[..., 1:, :]
-    out[..., :, 1:] |= layer[..., :, :-1]
-    out[..., :, :-1] |= layer[..., :, 1:]
-    return out
-
-
 def solve_all(scenario, seeds, obstacle_policy_=None, chunk: int = 512) -> list[Solution]:
     """The oracle's solution for each seed: batched sweeps over time layers, `chunk` seeds at a time.
 
@@ -92,48 +83,46 @@ def _solve_batch(scenario, policy, seeds: np.ndarray) -> list[Solution]:
     tracks = [initial.obstacles.copy()]  # obstacle cells at t = 0, 1, ... (what each step starts from)
     batch, horizon = len(seeds), params.max_steps
     rows = np.arange(batch)
-    free = ~initial.walls  # (B, W, H)
-    gx, gy = initial.goal[:, 0], initial.goal[:, 1]
-    alive = np.zeros((horizon + 1, *free.shape), dtype=bool)  # (T+1, B, W, H)
-    alive[0, rows, initial.robot[:, 0], initial.robot[:, 1]] = True
+    _, width, height = initial.walls.shape
+    tables = move_table(initial.walls)  # (B, A, W * H)
+    goals = initial.goal[:, 0] * height + initial.goal[:, 1]
+    alive = [np.zeros((batch, width * height), dtype=np.uint16)]  # per layer, one bit: "can stand here"
+    alive[0][rows, initial.robot[:, 0] * height + initial.robot[:, 1]] = 1
+    pending = np.ones(batch, dtype=np.uint16)  # seeds neither solved nor dead
+    reached = np.zeros(batch, dtype=np.uint16)
     steps = np.full(batch, -1, dtype=np.int64)  # fewest steps to the goal, -1 while unknown / none
     last = np.zeros(batch, dtype=np.int64)  # latest layer with a live cell
-    running = np.ones(batch, dtype=bool)
     for t in range(horizon):
-        frontier = _neighbours(alive[t]) & free
-        hit = running & frontier[rows, gx, gy]
-        steps[hit] = t + 1  # entering the goal ends the step before the obstacles move
-        running &= ~hit
-        if not running.any():
-            break
         _, obstacle_obs = core.observe(params, sim)
-        trajectory = core.move_obstacles(params, sim, policy(obstacle_obs), active=running)  # (B, k+1, K, 2)
+        trajectory = core.move_obstacles(params, sim, policy(obstacle_obs), active=pending > 0)  # (B, k+1, K, 2)
         sim.t += 1  # the noise of the next step is indexed by the next t, as in core.step
         tracks.append(sim.obstacles.copy())
-        cells = trajectory.reshape(batch, -1, 2)
-        occupied = np.zeros_like(free)  # cells an obstacle holds after any sub-step 0..k of step t
-        occupied[rows[:, None], cells[..., 0], cells[..., 1]] = True
-        alive[t + 1] = frontier & ~occupied & running[:, None, None]
-        survived = alive[t + 1].any(axis=(1, 2))
-        last[survived] = t + 1
-        running &= survived
+        # every cell an obstacle holds after any sub-step 0..k of step t
+        alive.append(np.empty_like(alive[0]))
+        running = advance(alive[t], tables, goals, rows, height, trajectory, False, pending, alive[t + 1], reached)
+        steps[reached > 0] = t + 1  # entering the goal ends the step before the obstacles move
+        last[pending > 0] = t + 1
+        if not running:
+            break
     tracks = np.stack(tracks)  # (T', B, K, 2)
+    layers = np.stack(alive).reshape(len(alive), batch, width, height) > 0
     solutions = []
     for b in rows:
-        solution = _solution(alive[:, b], initial.walls[b], (int(gx[b]), int(gy[b])), steps[b], last[b])
+        goal = (int(initial.goal[b, 0]), int(initial.goal[b, 1]))
+        solution = _solution(layers[:, b], initial.walls[b], goal, steps[b], last[b], horizon)
         solution.obstacles = tracks[: len(solution.actions), b]
         solutions.append(solution)
     return solutions
 
 
-def _solution(alive: np.ndarray, walls: np.ndarray, goal, steps: int, last: int) -> Solution:
-    """Read one seed's path off its alive layers (T+1, W, H)."""
+def _solution(alive: np.ndarray, walls: np.ndarray, goal, steps: int, last: int, horizon: int) -> Solution:
+    """Read one seed's path off its alive layers (T'+1, W, H), T' <= horizon (max_steps) the layers swept."""
     if steps > 0:
         cells = _backtrack(alive, steps - 1, goal)
         return Solution(int(steps), _actions(cells), cells, core.Outcome.SUCCESS)
     end = tuple(int(v) for v in np.argwhere(alive[last])[0])
     cells = _backtrack(alive, last - 1, end) if last > 0 else [end]
-    outcome = core.Outcome.TIMEOUT if last == len(alive) - 1 else core.Outcome.COLLISION_DYNAMIC
+    outcome = core.Outcome.TIMEOUT if last == horizon else core.Outcome.COLLISION_DYNAMIC
     if outcome == core.Outcome.COLLISION_DYNAMIC:
         # every move from the last live cell collides; prefer one onto the grid (it meets an obstacle)
         x, y = cells[-1]

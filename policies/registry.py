@@ -21,6 +21,7 @@ from collections.abc import Callable
 from typing import Any
 
 from marl_nav.policies.astar import AStarPlanner
+from marl_nav.policies.astar_beams import AStarBeamsPlanner
 from marl_nav.policies.dwa import DWAPlanner
 from marl_nav.policies.oracle import OraclePlanner
 from marl_nav.policies.planner import Planner, RandomPlanner
@@ -28,6 +29,7 @@ from marl_nav.policies.planner import Planner, RandomPlanner
 PLANNERS: dict[str, Callable[..., Planner]] = {
     "random": RandomPlanner,
     "astar": AStarPlanner,
+    "astar-beams": AStarBeamsPlanner,
     "dwa": DWAPlanner,
     "oracle": OraclePlanner,
 }

@@ -1,0 +1,131 @@
+"""The robot's time-layer reachability against known walker cells: the sweep of `oracle` and `hindsight`.
+
+Cells are flattened, c = x * H + y. The robot's moves are a table `table[a, c]`: the cell action a
+leads to from cell c, or -1 when the move is a static collision (off the grid or into a static
+obstacle); built from the core's action set by `move_table`. One robot step of the sweep, for S
+independent samples of the walkers' future at once (`advance`):
+
+    entered = moves(alive) ;  reached = entered[goal] ;  alive' = entered & ~occupied
+
+where `occupied` holds every cell a walker stands on at an instant the collision rule checks
+during that step (the core's rule: after each sub-step 0..k). Entering the goal ends the episode
+before any walker moves, so it is tested before the occupancy. Each cell of `alive` carries a
+bitmask rather than a bool: bit a is set when the robot can stand there having taken action a
+first, so one sweep answers "after which first actions is the goal still reachable" for every
+action at once (`hindsight`); the oracle uses one bit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from marl_nav.core import ROBOT_DELTAS
+
+
+def move_table(walls: np.ndarray) -> np.ndarray:
+    """(..., A, W * H) int64: the cell each robot action leads to from each cell of the static maps
+    `walls` (..., W, H), -1 for a static collision."""
+    walls = np.asarray(walls, dtype=bool)
+    w, h = walls.shape[-2:]
+    lead = walls.shape[:-2]
+    flat = walls.reshape(-1, w, h)
+    xs, ys = np.meshgrid(np.arange(w), np.arange(h), indexing="ij")
+    table = np.full((len(flat), len(ROBOT_DELTAS), w * h), -1, dtype=np.int64)
+    for a, (dx, dy) in enumerate(ROBOT_DELTAS.tolist()):
+        tx, ty = xs + dx, ys + dy
+        on = ((tx >= 0) & (tx < w) & (ty >= 0) & (ty < h)).reshape(-1)
+        target = (tx * h + ty).reshape(-1)[on]
+        free = ~flat.reshape(len(flat), -1)[:, target]  # (B, on-grid cells): the target is no static obstacle
+        table[:, a, np.flatnonzero(on)] = np.where(free, target, -1)
+    return table.reshape(*lead, len(ROBOT_DELTAS), w * h)
+
+
+@njit(cache=True)
+def _distances_kernel(table, goal, dist, queue):
+    a_count, n = table.shape
+    # predecessors by scanning the table: n * A per BFS level is cheap at the grid sizes we plan on
+    dist[goal] = 0
+    queue[0] = goal
+    head, tail = 0, 1
+    while head < tail:
+        v = queue[head]
+        head += 1
+        for c in range(n):
+            if dist[c] >= 0:
+                continue
+            for a in range(a_count):
+                if table[a, c] == v:
+                    dist[c] = dist[v] + 1
+                    queue[tail] = c
+                    tail += 1
+                    break
+
+
+def distances_to(table: np.ndarray, goal: int) -> np.ndarray:
+    """(W * H,) fewest robot moves from each cell to the flat cell `goal` on the static map; -1: none."""
+    dist = np.full(table.shape[1], -1, dtype=np.int64)
+    _distances_kernel(table, int(goal), dist, np.empty(table.shape[1], dtype=np.int64))
+    return dist
+
+
+@njit(cache=True)
+def advance(alive, tables, goals, layout, height, cells, split, pending, nxt, reached):
+    """One robot step of the sweep for S samples; returns how many samples still have pending bits.
+
+    alive: (S, C) uint16, the cells the robot may stand on before the step, each with its bits;
+    tables: (L, A, C) the moves of L layouts, goals: (L,) their flat goal cells, layout: (S,) the
+    layout of each sample; height: H of the grid (to flatten cells);
+    cells: (S, J, K, 2) int64, per sample the walkers' cells at the J instants the collision rule
+    checks during this step; split: True on the first step, where action a carries only bit a
+    (alive then holds the start cell with every bit); pending: (S,) uint16, in and out, the bits
+    still undecided (neither at the goal nor dead); nxt: (S, C) uint16 out, alive after the step;
+    reached: (S,) uint16 out, the pending bits that entered the goal in this step.
+    A sample's bits leave `pending` when they reach the goal or when no cell carries them.
+    """
+    samples, n = alive.shape
+    a_count = tables.shape[1]
+    occupied = np.zeros(n, dtype=np.bool_)
+    one = np.int64(1)
+    running = 0
+    for s in range(samples):
+        reached[s] = 0
+        for c in range(n):
+            nxt[s, c] = 0
+        bits = np.int64(pending[s])  # bit arithmetic in int64, stored back as uint16
+        if bits == 0:
+            continue
+        table, goal = tables[layout[s]], goals[layout[s]]
+        hit = np.int64(0)
+        for c in range(n):
+            here = np.int64(alive[s, c]) & bits
+            if here == 0:
+                continue
+            for a in range(a_count):
+                target = table[a, c]
+                if target < 0:
+                    continue
+                carried = (here & (one << a)) if split else here
+                if target == goal:
+                    hit |= carried
+                else:
+                    nxt[s, target] |= carried
+        bits &= ~hit
+        for j in range(cells.shape[1]):
+            for i in range(cells.shape[2]):
+                occupied[cells[s, j, i, 0] * height + cells[s, j, i, 1]] = True
+        live = np.int64(0)
+        for c in range(n):
+            if occupied[c]:
+                nxt[s, c] = 0
+            else:
+                nxt[s, c] &= bits
+                live |= np.int64(nxt[s, c])
+        for j in range(cells.shape[1]):
+            for i in range(cells.shape[2]):
+                occupied[cells[s, j, i, 0] * height + cells[s, j, i, 1]] = False
+        reached[s] = hit
+        pending[s] = bits & live
+        if pending[s]:
+            running += 1
+    return running
