@@ -62,8 +62,9 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return "\n".join([line(header), sep, *(line(r) for r in rows)])
 
 
-def table1(summaries: Sequence[dict]) -> str:
-    """Table 1: one row per (scenario, planner), ours with intervals, the paper's beside."""
+def table1(summaries: Sequence[dict], paper: bool = True) -> str:
+    """Table 1: one row per (scenario, planner), ours with intervals, the paper's beside (`paper=False`:
+    without the paper's columns, for maps it does not have)."""
     header = [
         "map", "planner", "n", "success [95% CI]", "paper", "p", "steps [95% CI]", "paper steps",
         "collision", "timeout", "oracle/steps", "min clear.", "ms/step",
@@ -77,6 +78,9 @@ def table1(summaries: Sequence[dict]) -> str:
             pct(s["collision"]), pct(s["timeout"]), mean_ci(s.get("oracle_ratio"), 3),
             mean_ci(s["min_clearance"], 2), f"{s['plan_ms_per_step']:.3f}",
         ])  # fmt: skip
+    if not paper:
+        keep = [i for i, h in enumerate(header) if h not in ("paper", "p", "paper steps")]
+        header, rows = [header[i] for i in keep], [[r[i] for i in keep] for r in rows]
     return _table(header, rows)
 
 

@@ -249,8 +249,10 @@ _GENERATOR = {"wall_density": (list, float, int), "n_obstacles": int, "clearance
 
 
 def list_scenarios() -> list[str]:
-    """Names of the shipped scenarios."""
-    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+    """Names of the shipped scenarios, as `load_scenario` takes them: the paper's maps and `train`,
+    then the unseen suite's maps as `unseen/<name>`."""
+    top = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+    return top + sorted(p.relative_to(SCENARIO_DIR).with_suffix("").as_posix() for p in SCENARIO_DIR.glob("*/*.toml"))
 
 
 def load_scenario(scenario: str | Path | Scenario, **overrides: Any) -> Scenario:

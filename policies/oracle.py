@@ -47,13 +47,14 @@ class Solution:
     obstacles: np.ndarray | None = None  # (len(actions), K, 2) obstacle cells before each of those steps
 
 
-def _policy(scenario, policy=None):
+def robot_independent_policy(scenario, planner: str = "oracle", policy=None):
+    """The scenario's obstacle policy (or `policy`), refused with a one-line error when it depends on the robot."""
     policy = obstacle_policy(policy or scenario.obstacle_policy)
     if not isinstance(policy, ROBOT_INDEPENDENT):
         allowed = ", ".join(sorted(cls.name for cls in ROBOT_INDEPENDENT))
         raise ValueError(
-            f"oracle: obstacle policy {getattr(policy, 'name', policy)!r} depends on the robot, so the "
-            f"seed fixes no obstacle trajectory; allowed: {allowed}"
+            f"{planner}: obstacle policy {getattr(policy, 'name', policy)!r} depends on the robot, so the "
+            f"walkers' future is no function of the seed and their cells; allowed: {allowed}"
         )
     return policy
 
@@ -69,7 +70,7 @@ def solve_all(scenario, seeds, obstacle_policy_=None, chunk: int = 512) -> list[
     from marl_nav.scenario import load_scenario
 
     scenario = load_scenario(scenario)
-    policy = _policy(scenario, obstacle_policy_)
+    policy = robot_independent_policy(scenario, policy=obstacle_policy_)
     seeds = np.atleast_1d(np.asarray(seeds, dtype=np.int64))
     if chunk < 1:
         raise ValueError(f"oracle: chunk must be >= 1, got {chunk!r}")

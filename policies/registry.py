@@ -23,6 +23,7 @@ from typing import Any
 from marl_nav.policies.astar import AStarPlanner
 from marl_nav.policies.astar_beams import AStarBeamsPlanner
 from marl_nav.policies.dwa import DWAPlanner
+from marl_nav.policies.hindsight import HindsightPlanner
 from marl_nav.policies.oracle import OraclePlanner
 from marl_nav.policies.planner import Planner, RandomPlanner
 
@@ -32,6 +33,7 @@ PLANNERS: dict[str, Callable[..., Planner]] = {
     "astar-beams": AStarBeamsPlanner,
     "dwa": DWAPlanner,
     "oracle": OraclePlanner,
+    "hindsight": HindsightPlanner,
 }
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from marl_nav import cli, load_scenario, parallel_env, run_episode
+from marl_nav import cli, list_scenarios, load_scenario, parallel_env, run_episode
 from marl_nav.policies import RandomPlanner
 from marl_nav.policies.registry import PLANNERS, make_planner
 from marl_nav.scenario import shortest_path_length
@@ -34,7 +34,8 @@ def test_scenarios_list():
     lines = run.stdout.splitlines()
     assert lines[0].split()[:4] == ["name", "size", "static", "cells"]
     rows = {line.split()[0]: line.split() for line in lines[1:]}
-    assert list(rows) == ["A", "B", "C", "D", "train"]
+    assert list(rows)[:5] == ["A", "B", "C", "D", "train"]
+    assert "unseen/pocket" in rows and "unseen/generated" in rows  # listed by the name to load them by
     for name in "ABCD":
         s = load_scenario(name)
         path = shortest_path_length(s.walls, s.start, s.goal)
@@ -95,7 +96,7 @@ def test_user_errors_are_one_line(tmp_path):
     run = marl_nav("scenarios", "show", "Z")
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert run.stderr.splitlines() == [
-        "marl-nav scenarios: error: Z: no such scenario; shipped: A, B, C, D, train (or give a path to a .toml file)"
+        f"marl-nav scenarios: error: Z: no such scenario; shipped: {', '.join(list_scenarios())} (or give a path to a .toml file)"
     ]
     run = marl_nav("simulate", "--policy", "nope", "--episodes", "1")
     assert run.returncode == 2 and "Traceback" not in run.stderr

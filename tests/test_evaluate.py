@@ -217,7 +217,13 @@ def _training_seeds(seed: int, num_envs: int, episodes: int) -> np.ndarray:
 
 
 def test_training_seeds_are_disjoint_from_the_test_seeds():
-    from marl_nav.evaluation import EVAL_SEED_LIMIT, VALIDATION_SEED_BASE
+    from marl_nav.evaluation import (
+        EVAL_SEED_LIMIT,
+        UNSEEN_LAYOUTS,
+        UNSEEN_SEED_BASE,
+        VALIDATION_SEED_BASE,
+        VALIDATION_SEED_LIMIT,
+    )
     from marl_nav.rl import NavEnv
     from marl_nav.rl.config import preset
 
@@ -235,8 +241,9 @@ def test_training_seeds_are_disjoint_from_the_test_seeds():
         for seed in range(5):  # the shipped checkpoint is paper-s0; seeds 0-4 cover the seed studies
             seeds = _training_seeds(seed, cfg.num_envs, cfg.episodes)
             assert not ((seeds >= lo) & (seeds < hi)).any(), (name, seed)
-            # nor the validation seeds of snapshot selection (marl_nav.evaluation.seeds)
-            assert not ((seeds >= VALIDATION_SEED_BASE) & (seeds < VALIDATION_SEED_BASE + 10**6)).any(), (name, seed)
+            # nor the validation seeds of snapshot selection, nor the unseen suite's generated layouts
+            for base, limit in ((VALIDATION_SEED_BASE, VALIDATION_SEED_LIMIT), (UNSEEN_SEED_BASE, UNSEEN_LAYOUTS)):
+                assert not ((seeds >= base) & (seeds < base + limit)).any(), (name, seed, base)
 
 
 def _mask_timing(name: str, text: str) -> str:

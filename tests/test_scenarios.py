@@ -315,14 +315,16 @@ def test_good_overrides_apply():
 def test_unknown_scenario_name():
     with pytest.raises(ScenarioError) as info:
         load_scenario("Z")
-    assert_message(str(info.value), "Z", "no such scenario", "shipped: A, B, C, D, train", "path to a .toml file")
+    assert_message(
+        str(info.value), "Z", "no such scenario", "shipped: A, B, C, D, train, unseen/corners", "path to a .toml file"
+    )
 
 
 def test_missing_file(tmp_path):
     path = tmp_path / "nope.toml"
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
-    assert_message(str(info.value), str(path), "file not found", "shipped name (A, B, C, D, train)")
+    assert_message(str(info.value), str(path), "file not found", "shipped name (A, B, C, D, train, unseen/corners")
 
 
 def test_directory_is_not_a_scenario(tmp_path):
@@ -377,8 +379,9 @@ def test_shortest_path_length():
 
 def test_shipped_scenarios_load():
     names = list_scenarios()
-    assert names == ["A", "B", "C", "D", "train"]
-    for name in names:
+    assert names[:5] == ["A", "B", "C", "D", "train"]
+    assert all(name.startswith("unseen/") for name in names[5:])  # the unseen suite: tests/test_unseen.py
+    for name in names[:5]:
         s = load_scenario(name)
         assert s.name == name and s.description
         assert (s.width, s.height, s.start, s.goal) == (15, 15, (0, 0), (14, 14))  # the paper's grid

@@ -57,7 +57,12 @@ def test_the_wheel_installs_only_marl_nav(wheel):
     top = {name.split("/")[0] for name in names}
     dist_info = "-".join(wheel.name.split("-")[:2]) + ".dist-info"
     assert top == {"marl_nav", dist_info}, f"the wheel installs {sorted(top - {dist_info})}"
-    for data in ("marl_nav/scenarios/A.toml", "marl_nav/policies/checkpoints/paper-s0/best_model.pt"):
+    for data in (
+        "marl_nav/scenarios/A.toml",
+        "marl_nav/scenarios/unseen/pocket.toml",
+        "marl_nav/scenarios/unseen/generated.toml",
+        "marl_nav/policies/checkpoints/paper-s0/best_model.pt",
+    ):
         assert data in names
 
 
@@ -69,7 +74,7 @@ def test_the_installed_package_works_from_another_folder(venv, tmp_path):
     ).stdout
     assert where.startswith(str(venv)), f"marl_nav was imported from {where}, not from the fresh venv"
     listed = _run([cli, "scenarios", "list"], cwd=tmp_path).stdout
-    assert all(name in listed for name in ("A", "B", "C", "D", "train"))
+    assert all(name in listed for name in ("A", "B", "C", "D", "train", "unseen/pocket", "unseen/generated"))
     episode = _run([cli, "simulate", "--scenario", "A", "--policy", "astar", "--episodes", "1"], cwd=tmp_path)
     assert "summary: 1 episodes" in episode.stdout
     load = "from marl_nav.policies.dqn import DQNPlanner; p = DQNPlanner(); print(p.checkpoint, p.obs_dim)"

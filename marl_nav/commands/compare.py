@@ -4,10 +4,13 @@
 marl-nav compare                          # dqn, dwa, astar, oracle on A-D, 1000 episodes per cell
 marl-nav compare --episodes 10            # the paper's protocol (10 episodes per cell)
 marl-nav compare --policy random --scenarios A,B --out results/compare
+marl-nav compare --suite unseen            # the unseen-map suite: hand-made maps + the generated set
 ```
 
 Writes `table1.json` (summaries and per-episode outcomes) and `table1.csv` to --out and prints
-the table. The options shared with `stress` and `reproduce` are defined here.
+the table; with `--suite unseen`, `unseen.json` and `unseen.csv` (one row per hand-made map and
+the row `generated`, see `marl_nav.evaluation.suites`). The options shared with `stress` and
+`reproduce` are defined here.
 """
 
 from __future__ import annotations
@@ -30,8 +33,15 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument(
         "--scenarios",
-        default=",".join(DEFAULT_SCENARIOS),
+        default=None,
         help="comma-separated maps: shipped names or .toml paths (default A,B,C,D)",
+    )
+    p.add_argument(
+        "--suite",
+        default=None,
+        metavar="NAME",
+        help="evaluate a named suite instead of --scenarios: unseen (the maps of scenarios/unseen/ and the "
+        "generated set, docs/evaluation.md)",
     )
     p.add_argument("--speed", type=int, default=1, help="obstacle speed k, sub-moves per robot step (default 1)")
     add_eval_arguments(p, default_out="results/compare")
@@ -156,20 +166,31 @@ def meta_of(args, **extra) -> dict:
 
 
 def run(args) -> int:
-    from marl_nav.evaluation import cell_specs, evaluate, summarize_all, write_results
+    from marl_nav.evaluation import UNSEEN_SEED_BASE, cell_specs, evaluate, summarize_all, write_results
+    from marl_nav.evaluation.suites import suite_specs
     from marl_nav.report import table1
     from marl_nav.scenario import load_scenario
 
     check_eval_args(args)
+    if args.suite is not None and args.scenarios is not None:
+        raise ValueError("--suite and --scenarios: give one (a suite names its own maps)")
     planners = planners_from_args(args)
     kwargs = planner_kwargs_from_args(args, planners)
-    scenarios = [load_scenario(s, **scenario_overrides(args)) for s in split_names(args.scenarios, "--scenarios")]
-    specs = cell_specs(scenarios, planners, speeds=[args.speed], planner_kwargs=kwargs)
+    overrides = scenario_overrides(args)
+    extra = {}
+    if args.suite is not None:
+        specs = suite_specs(args.suite, planners, args.episodes, [args.speed], kwargs, overrides)
+        last = UNSEEN_SEED_BASE + args.episodes - 1
+        extra = {"suite": args.suite, "generated set seeds": f"{UNSEEN_SEED_BASE}..{last} (one layout each)"}
+    else:
+        names = split_names(args.scenarios or ",".join(DEFAULT_SCENARIOS), "--scenarios")
+        specs = cell_specs([load_scenario(s, **overrides) for s in names], planners, [args.speed], kwargs)
     cells = evaluate(specs, episodes=args.episodes, workers=args.workers, progress=not args.quiet, desc="compare")
     summaries = summarize_all(cells)
-    meta = meta_of(args, planners=",".join(planners), speed=args.speed, planner_args=kwargs, **scenario_overrides(args))
-    files = write_results(args.out, "table1", summaries, cells, meta)
-    print(table1(summaries))
-    print("paper: 10 episodes per cell; ours: Wilson / bootstrap 95% intervals in brackets")
+    meta = meta_of(args, planners=",".join(planners), speed=args.speed, planner_args=kwargs, **extra, **overrides)
+    files = write_results(args.out, args.suite or "table1", summaries, cells, meta)
+    print(table1(summaries, paper=args.suite is None))
+    if args.suite is None:
+        print("paper: 10 episodes per cell; ours: Wilson / bootstrap 95% intervals in brackets")
     print("wrote " + ", ".join(str(f) for f in files))
     return 0

@@ -21,7 +21,10 @@ def add_parser(subparsers) -> None:
 
     p = sub.add_parser("show", help="print scenarios' maps and parameters; --png draws them")
     p.add_argument(
-        "scenarios", nargs="+", metavar="SCENARIO", help="shipped names (A, B, C, D, train) or paths to .toml files"
+        "scenarios",
+        nargs="+",
+        metavar="SCENARIO",
+        help="shipped names (A, B, C, D, train, unseen/pocket, ...: see `scenarios list`) or paths to .toml files",
     )
     p.add_argument(
         "--png",
@@ -73,7 +76,7 @@ def summary(s: Scenario) -> dict[str, str]:
 
 
 def run_list(args) -> int:
-    rows = [summary(load_scenario(name)) for name in list_scenarios()]
+    rows = [{**summary(load_scenario(name)), "name": name} for name in list_scenarios()]  # the name to load it by
     header = {
         "name": "name",
         "size": "size",

@@ -2,7 +2,7 @@
 
 | module | what it owns |
 |---|---|
-| `seeds` | the frozen test and validation seed ranges |
+| `seeds` | the frozen test, validation and unseen-suite seed ranges |
 | `episodes` | playing episodes on the core (one at a time, or batched) and the minimum clearance |
 | `cells` | cell specs, planner lookup by name, the worker pool and `evaluate` |
 | `summary` | rates with Wilson intervals, means with bootstrap intervals, the oracle ratio |
@@ -36,8 +36,12 @@ from marl_nav.evaluation.seeds import (
     EVAL_SEED_BASE,
     EVAL_SEED_LIMIT,
     PAPER_EPISODES,
+    UNSEEN_LAYOUTS,
+    UNSEEN_SEED_BASE,
     VALIDATION_SEED_BASE,
+    VALIDATION_SEED_LIMIT,
     eval_seeds,
+    unseen_seeds,
     validation_seeds,
 )
 from marl_nav.evaluation.summary import OUTCOME_NAMES, summarize, summarize_all
@@ -49,7 +53,10 @@ __all__ = [
     "EVAL_SEED_LIMIT",
     "OUTCOME_NAMES",
     "PAPER_EPISODES",
+    "UNSEEN_LAYOUTS",
+    "UNSEEN_SEED_BASE",
     "VALIDATION_SEED_BASE",
+    "VALIDATION_SEED_LIMIT",
     "Cell",
     "CellSpec",
     "Episodes",
@@ -67,6 +74,7 @@ __all__ = [
     "run_planner_episodes",
     "summarize",
     "summarize_all",
+    "unseen_seeds",
     "validation_seeds",
     "write_results",
 ]

@@ -1,7 +1,8 @@
 """Cells (scenario x planner x speed) and their evaluation on a pool of worker processes.
 
 A *cell* is one (scenario, planner, obstacle speed) combination played for n episodes, on the
-seeds `eval_seeds(n)` = 1_000_000, 1_000_001, ... (docs/evaluation.md). Every planner of a
+seeds `eval_seeds(n)` = 1_000_000, 1_000_001, ... (docs/evaluation.md), or from another frozen base
+(`CellSpec.seed_base`: the unseen suite's generated set plays 3_000_000, ...). Every planner of a
 scenario and speed meets the same seeds, hence the same obstacle trajectories (they do not
 depend on the robot), so per-seed comparisons, in particular against the oracle, are paired.
 
@@ -20,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from marl_nav.evaluation.episodes import Episodes, run_episodes
-from marl_nav.evaluation.seeds import DEFAULT_EPISODES, eval_seeds
+from marl_nav.evaluation.seeds import DEFAULT_EPISODES, EVAL_SEED_BASE, eval_seeds
 from marl_nav.scenario import Scenario, load_scenario
 
 CHUNK = 100  # episodes per task: small enough to balance two workers, large enough to batch the DQN
@@ -61,6 +62,7 @@ class CellSpec:
     scenario: Scenario
     planner: str | Callable  # a registered name, or a picklable factory returning a planner
     planner_kwargs: dict = field(default_factory=dict)
+    seed_base: int = EVAL_SEED_BASE  # the cell plays seeds seed_base + i, i < n
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -114,15 +116,18 @@ def evaluate(
     desc: str = "evaluate",
     pool=None,
 ) -> list[Cell]:
-    """Evaluate every cell on `eval_seeds(episodes)`; returns one Cell per spec, in order.
+    """Evaluate every cell on `episodes` seeds from its `seed_base` (default the test seeds
+    `eval_seeds(episodes)`); returns one Cell per spec, in order.
 
     `workers` processes (default: one per core, at most 2, for jobs of POOL_MIN_EPISODES or more)
     run chunks of CHUNK seeds; 1 runs in this process. An open `pool` (see `make_pool`) may be passed to reuse its workers.
     """
     from tqdm.auto import tqdm
 
-    seeds = eval_seeds(episodes)
-    chunks = [(i, seeds[j : j + CHUNK]) for i in range(len(specs)) for j in range(0, len(seeds), CHUNK)]
+    seeds = {base: eval_seeds(episodes, base) for base in {spec.seed_base for spec in specs}}
+    chunks = [
+        (i, seeds[spec.seed_base][j : j + CHUNK]) for i, spec in enumerate(specs) for j in range(0, episodes, CHUNK)
+    ]
     parts: dict[int, list[tuple[int, Episodes]]] = {i: [] for i in range(len(specs))}
     workers = auto_workers(len(specs) * episodes) if workers is None else workers
     bar = tqdm(total=len(specs) * episodes, desc=desc, unit="ep", disable=not progress, dynamic_ncols=True)
@@ -168,8 +173,10 @@ def cell_specs(
     planners: Sequence[str | Callable],
     speeds: Sequence[int] = (1,),
     planner_kwargs: dict[str, dict] | None = None,
+    seed_base: int = EVAL_SEED_BASE,
 ) -> list[CellSpec]:
-    """The cross product scenario x speed x planner, with each planner's options by name."""
+    """The cross product scenario x speed x planner, with each planner's options by name, every cell
+    on the seeds from `seed_base`."""
     planner_kwargs = planner_kwargs or {}
     specs = []
     for scenario in scenarios:
@@ -177,5 +184,6 @@ def cell_specs(
         for speed in speeds:
             loaded = base.with_overrides(speed=int(speed))
             for planner in planners:
-                specs.append(CellSpec(loaded, planner, dict(planner_kwargs.get(planner_label(planner), {}))))
+                options = dict(planner_kwargs.get(planner_label(planner), {}))
+                specs.append(CellSpec(loaded, planner, options, seed_base))
     return specs
