@@ -31,7 +31,7 @@ def main() -> None:
     parser.add_argument("--actions", type=int, default=None, help="scenario override: robot actions (4, 5, 8, 9)")
     args = parser.parse_args()
 
-    overrides = {"speed": args.speed} | ({"actions": args.actions} if args.actions else {})
+    overrides = {"actions": args.actions} if args.actions else {}
     kwargs = {"hindsight": {"samples": args.samples}}
     pool = make_pool(args.workers)
     try:
@@ -43,7 +43,7 @@ def main() -> None:
             for planner in ("hindsight", "astar"):
                 start = time.perf_counter()
                 cells = evaluate(
-                    cell_specs([scenario], [planner], planner_kwargs=kwargs),
+                    cell_specs([scenario], [planner], speeds=[args.speed], planner_kwargs=kwargs),
                     episodes=args.episodes,
                     pool=pool,
                     progress=False,

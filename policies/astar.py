@@ -27,6 +27,7 @@ from numba import njit
 from marl_nav import core
 from marl_nav.core import ROBOT_DELTAS
 from marl_nav.policies.planner import Planner
+from marl_nav.policies.reach import RobotMoves, has_diagonals, move_table
 
 
 def sensed_obstacles(state: core.State, radius: float) -> np.ndarray:
@@ -46,17 +47,6 @@ def sensing_radius(scenario, sensing_radius: float | None, full_knowledge: bool)
     if radius < 0:
         raise ValueError(f"sensing_radius must be >= 0 (cells), got {sensing_radius!r}")
     return radius
-
-
-def free_moves(walls: np.ndarray, cell) -> list[tuple[int, tuple[int, int]]]:
-    """(action, new cell) of the robot moves from `cell` that stay on the grid and out of walls."""
-    w, h = walls.shape
-    out = []
-    for action, (dx, dy) in enumerate(core.ROBOT_DELTAS):
-        x, y = int(cell[0]) + int(dx), int(cell[1]) + int(dy)
-        if 0 <= x < w and 0 <= y < h and not walls[x, y]:
-            out.append((action, (x, y)))
-    return out
 
 
 @njit(cache=True)
@@ -105,14 +95,6 @@ def reach_counts(walls: np.ndarray, goal, cells: np.ndarray, k: int) -> np.ndarr
     return counts
 
 
-def grid_distances(walls: np.ndarray, goal) -> np.ndarray:
-    """(W, H) 4-connected step distance to `goal` around walls (BFS); -1 where unreachable."""
-    dist = np.full(walls.shape, -1, dtype=np.int64)
-    queue = np.empty((walls.size, 2), dtype=np.int64)
-    _bfs(np.ascontiguousarray(~walls), int(goal[0]), int(goal[1]), walls.size, dist, queue)
-    return dist
-
-
 @njit(cache=True)
 def _heap_push(keys, nodes, size, key, node):
     i = size
@@ -148,19 +130,26 @@ def _heap_pop(keys, nodes, size):
 
 
 @njit(cache=True)
-def _astar_kernel(blocked, sx, sy, gx, gy, actions):
-    """Writes the path's actions into `actions`; returns its length, or -1 if there is none."""
+def _astar_kernel(blocked, table, diagonal, sx, sy, gx, gy, actions):
+    """Writes the path's actions into `actions`; returns its length, or -1 if there is none.
+    table: (A, W * H) the robot's moves on the static map (`policies.reach.move_table`)."""
     w, h = blocked.shape
     n = w * h
+    a_count = table.shape[0]
     best = np.full(n, n + 1, dtype=np.int64)  # g of each cell (n + 1: not reached)
     parent = np.full(n, -1, dtype=np.int64)  # action that entered the cell
-    keys = np.empty(4 * n + 1, dtype=np.int64)
-    nodes = np.empty(4 * n + 1, dtype=np.int64)
+    came = np.full(n, -1, dtype=np.int64)  # the cell it entered from
+    keys = np.empty(a_count * n + 1, dtype=np.int64)
+    nodes = np.empty(a_count * n + 1, dtype=np.int64)
     # one int64 orders the queue: f ascending, then g descending (deeper first), then insertion
     g_bits, counter_bits = 18, 20
     best[sx * h + sy] = 0
     size = _heap_push(
-        keys, nodes, 0, ((abs(sx - gx) + abs(sy - gy)) << (g_bits + counter_bits)) | (n << counter_bits), sx * h + sy
+        keys,
+        nodes,
+        0,
+        (_heuristic(sx, sy, gx, gy, diagonal) << (g_bits + counter_bits)) | (n << counter_bits),
+        sx * h + sy,
     )
     counter = 0
     while size > 0:
@@ -172,34 +161,52 @@ def _astar_kernel(blocked, sx, sy, gx, gy, actions):
         if x == gx and y == gy:
             length = g
             for i in range(length - 1, -1, -1):
-                a = parent[node]
-                actions[i] = a
-                x, y = x - ROBOT_DELTAS[a, 0], y - ROBOT_DELTAS[a, 1]
-                node = x * h + y
+                actions[i] = parent[node]
+                node = came[node]
             return length
-        for a in range(4):
-            nx, ny = x + ROBOT_DELTAS[a, 0], y + ROBOT_DELTAS[a, 1]
-            if 0 <= nx < w and 0 <= ny < h and not blocked[nx, ny] and g + 1 < best[nx * h + ny]:
-                best[nx * h + ny] = g + 1
-                parent[nx * h + ny] = a
+        for a in range(a_count):
+            target = table[a, node]
+            if target < 0 or target == node:  # a static collision, or wait (no use on a static map)
+                continue
+            nx, ny = target // h, target % h
+            if not blocked[nx, ny] and g + 1 < best[target]:
+                best[target] = g + 1
+                parent[target] = a
+                came[target] = node
                 counter += 1
-                f = g + 1 + abs(nx - gx) + abs(ny - gy)
+                f = g + 1 + _heuristic(nx, ny, gx, gy, diagonal)
                 key = (f << (g_bits + counter_bits)) | ((n - g - 1) << counter_bits) | counter
-                size = _heap_push(keys, nodes, size, key, nx * h + ny)
+                size = _heap_push(keys, nodes, size, key, target)
     return -1
 
 
-def astar(blocked: np.ndarray, start, goal) -> list[int] | None:
-    """Actions of a shortest 4-connected path from `start` to `goal` avoiding `blocked` (W, H), or None.
+@njit(cache=True, inline="always")
+def _heuristic(x, y, gx, gy, diagonal):
+    """Moves to the goal on an open grid: Manhattan, or Chebyshev with diagonal moves (admissible, consistent)."""
+    dx, dy = abs(x - gx), abs(y - gy)
+    return max(dx, dy) if diagonal else dx + dy
 
-    Unit step costs and the Manhattan heuristic (admissible and consistent, so the path is
-    shortest). Ties in f prefer the deeper node, then the earlier insertion, so it is deterministic.
-    The start cell itself is never treated as blocked. Grids up to 256 x 256 cells.
+
+def astar(
+    blocked: np.ndarray, start, goal, table: np.ndarray | None = None, diagonal: bool | None = None
+) -> list[int] | None:
+    """Actions of a shortest path from `start` to `goal` avoiding `blocked` (W, H), or None.
+
+    `table` (A, W * H) gives the robot's moves on the static map (`policies.reach.move_table`:
+    the scenario's action set and the core's corner rule), default the 4 moves of the paper;
+    `diagonal` whether it has diagonal moves (default: read off the table).
+    Unit step costs and the Manhattan heuristic (Chebyshev with diagonal moves; admissible and
+    consistent, so the path is shortest). Ties in f prefer the deeper node, then the earlier
+    insertion, so it is deterministic. The start cell itself is never treated as blocked. Grids up
+    to 256 x 256 cells.
     """
+    blocked = np.ascontiguousarray(blocked, dtype=np.bool_)
+    if table is None:
+        table = move_table(np.zeros_like(blocked))
     actions = np.empty(blocked.size, dtype=np.int64)
-    length = _astar_kernel(
-        np.ascontiguousarray(blocked, dtype=np.bool_), int(start[0]), int(start[1]), int(goal[0]), int(goal[1]), actions
-    )
+    if diagonal is None:
+        diagonal = has_diagonals(table, blocked.shape[1])
+    length = _astar_kernel(blocked, table, diagonal, int(start[0]), int(start[1]), int(goal[0]), int(goal[1]), actions)
     return None if length < 0 else [int(a) for a in actions[:length]]
 
 
@@ -225,7 +232,8 @@ class AStarPlanner(Planner):
         self.speed = scenario.speed
         self.walls = state.walls[0].copy()
         self.goal = state.goal[0].copy()
-        self.static_distance = grid_distances(self.walls, self.goal)
+        self.moves = RobotMoves.on(self.walls)
+        self.static_distance = self.moves.distances(self.goal)
 
     def sense(self, observation, state) -> np.ndarray:
         """(M, 2) cells of the dynamic obstacles this planner senses now (step 1 of the module docstring)."""
@@ -234,11 +242,11 @@ class AStarPlanner(Planner):
     def act(self, observation, state) -> int:
         robot = state.robot[0]
         counts = reach_counts(self.walls, self.goal, self.sense(observation, state), self.speed)
-        path = astar(self.walls | (counts > 0), robot, self.goal)
+        path = astar(self.walls | (counts > 0), robot, self.goal, self.moves.table, self.moves.diagonal)
         self.last_fallback = not path
         if path:
             return path[0]
-        moves = free_moves(self.walls, robot)
+        moves = self.moves.legal(robot)
         if not moves:
             return int(core.Action.RIGHT)  # walled in on all sides: every move collides
         far = self.static_distance.size  # an unreachable cell ranks after every reachable one

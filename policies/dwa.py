@@ -32,8 +32,9 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from marl_nav import core
-from marl_nav.policies.astar import free_moves, grid_distances, sensed_obstacles, sensing_radius
+from marl_nav.policies.astar import sensed_obstacles, sensing_radius
 from marl_nav.policies.planner import Planner
+from marl_nav.policies.reach import RobotMoves
 
 HEADINGS = ("euclidean", "geodesic")
 
@@ -97,12 +98,17 @@ class DWAPlanner(Planner):
         self.speed = scenario.speed
         self.walls = state.walls[0].copy()
         self.goal = (int(state.goal[0, 0]), int(state.goal[0, 1]))
+        self.moves = RobotMoves.on(self.walls)
+        # the longest move (1 cell, sqrt 2 with diagonals): velocity and heading are fractions of it
+        self.top_speed = float(np.sqrt(2.0)) if self.moves.diagonal else 1.0
         if self.config.heading == "geodesic":
-            dist = grid_distances(self.walls, self.goal).astype(float)
+            dist = self.moves.distances(self.goal).astype(float)
             self.distance = np.where(dist < 0, np.inf, dist)
+            self.top_progress = 1.0  # a move changes the path length by at most one move
         else:
             xs, ys = np.indices(self.walls.shape)
             self.distance = np.hypot(xs - self.goal[0], ys - self.goal[1])
+            self.top_progress = self.top_speed
         self.previous = np.empty((0, 2), dtype=np.int64)  # obstacle cells sensed at the last step
 
     def velocities(self, sensed: np.ndarray) -> np.ndarray:
@@ -137,22 +143,22 @@ class DWAPlanner(Planner):
 
     def evaluate(self, robot, action: int, swept: list[np.ndarray]) -> Evaluation:
         """Forward-simulate repeating `action` over the horizon and score it."""
-        cfg, (w, h) = self.config, self.walls.shape
-        dx, dy = (int(v) for v in core.ROBOT_DELTAS[action])
+        cfg, moves = self.config, self.moves
         x, y = int(robot[0]), int(robot[1])
         start_distance = self.distance[x, y]
-        travelled, clearance, collides = 0, float("inf"), False
+        travelled, clearance, collides = 0.0, float("inf"), False
         stopped = at_goal = False
         for i in range(cfg.horizon):
             if at_goal:
-                travelled += 1  # the goal ends the episode: no stall, nothing left to hit
+                travelled += self.top_speed  # the goal ends the episode: no stall, nothing left to hit
                 continue
-            nx, ny = x + dx, y + dy
-            if not stopped and 0 <= nx < w and 0 <= ny < h and not self.walls[nx, ny]:
+            target = -1 if stopped else int(moves.table[action, moves.flat((x, y))])
+            if target >= 0:
+                nx, ny = target // moves.height, target % moves.height
+                travelled += float(np.hypot(nx - x, ny - y))  # 0 for wait
                 x, y = nx, ny
-                travelled += 1
             else:
-                stopped = True
+                stopped = True  # a wall, the border or a corner ahead: it stays put from here
             if (x, y) == self.goal:
                 at_goal = True
                 continue
@@ -162,9 +168,10 @@ class DWAPlanner(Planner):
                 if i == 0 and gap == 0:
                     collides = True
         progress = start_distance - self.distance[x, y]
-        heading = (progress + cfg.horizon) / (2 * cfg.horizon) if np.isfinite(progress) else 0.0
+        reach = cfg.horizon * self.top_progress
+        heading = (progress + reach) / (2 * reach) if np.isfinite(progress) else 0.0
         clearance_score = min(clearance, cfg.clearance_cap) / cfg.clearance_cap
-        velocity = travelled / cfg.horizon
+        velocity = travelled / (cfg.horizon * self.top_speed)
         score = cfg.alpha * heading + cfg.beta * clearance_score + cfg.gamma * velocity
         return Evaluation(action, collides, float(heading), float(clearance_score), float(velocity), float(score))
 
@@ -173,7 +180,7 @@ class DWAPlanner(Planner):
         sensed = sensed_obstacles(state, self.radius)
         swept = self.predict(sensed, self.velocities(sensed))
         self.previous = sensed.copy()
-        moves = free_moves(self.walls, robot)
+        moves = self.moves.legal(robot)
         if not moves:
             self.last_evaluations = []
             return int(core.Action.RIGHT)  # walled in on all sides: every move collides

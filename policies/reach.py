@@ -17,6 +17,8 @@ action at once (`hindsight`); the oracle uses one bit.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 
@@ -39,6 +41,15 @@ def move_table(walls: np.ndarray) -> np.ndarray:
         free = ~flat.reshape(len(flat), -1)[:, target]  # (B, on-grid cells): the target is no static obstacle
         table[:, a, np.flatnonzero(on)] = np.where(free, target, -1)
     return table.reshape(*lead, len(ROBOT_DELTAS), w * h)
+
+
+def has_diagonals(table: np.ndarray, height: int) -> bool:
+    """Whether some move of `table` (A, W * H) changes both coordinates (a diagonal action set)."""
+    cells = np.arange(table.shape[-1])
+    moved = table >= 0
+    dx = np.abs(table // height - cells // height)
+    dy = np.abs(table % height - cells % height)
+    return bool((moved & (dx > 0) & (dy > 0)).any())
 
 
 @njit(cache=True)
@@ -67,6 +78,32 @@ def distances_to(table: np.ndarray, goal: int) -> np.ndarray:
     dist = np.full(table.shape[1], -1, dtype=np.int64)
     _distances_kernel(table, int(goal), dist, np.empty(table.shape[1], dtype=np.int64))
     return dist
+
+
+@dataclass(frozen=True)
+class RobotMoves:
+    """The robot's moves on one static map, for the planners that plan on it (A*, DWA, hindsight)."""
+
+    table: np.ndarray  # (A, W * H) int64, `move_table`
+    height: int  # H
+    diagonal: bool  # the action set has diagonal moves
+
+    @classmethod
+    def on(cls, walls: np.ndarray) -> RobotMoves:
+        table = move_table(walls)
+        return cls(table, walls.shape[1], has_diagonals(table, walls.shape[1]))
+
+    def flat(self, cell) -> int:
+        return int(cell[0]) * self.height + int(cell[1])
+
+    def legal(self, cell) -> list[tuple[int, tuple[int, int]]]:
+        """(action, new cell) of every action from `cell` that is no static collision, in action order."""
+        targets = self.table[:, self.flat(cell)]
+        return [(a, (int(c) // self.height, int(c) % self.height)) for a, c in enumerate(targets) if c >= 0]
+
+    def distances(self, goal) -> np.ndarray:
+        """(W, H) fewest robot moves from each cell to `goal` on the static map; -1 where unreachable."""
+        return distances_to(self.table, self.flat(goal)).reshape(-1, self.height)
 
 
 @njit(cache=True)
