@@ -43,7 +43,7 @@ import numpy as np
 from marl_nav import core
 from marl_nav.policies.oracle import robot_independent_policy
 from marl_nav.policies.planner import Planner
-from marl_nav.policies.reach import advance, distances_to, move_table
+from marl_nav.policies.reach import RobotMoves, advance
 
 _SALT = 0x48494E44  # the planner's own stream: default_rng([episode seed, _SALT])
 
@@ -84,18 +84,18 @@ class HindsightPlanner(Planner):
     def reset(self, scenario, state, seed: int) -> None:
         self.policy = robot_independent_policy(scenario, "hindsight")
         self.params = scenario.params()
-        walls = state.walls[0]
-        self.height = walls.shape[1]
-        self.tables = move_table(walls)[None]  # (1, A, W * H): every future plays on the one map
-        self.goals = np.array([state.goal[0, 0] * self.height + state.goal[0, 1]], dtype=np.int64)
-        self.distance = distances_to(self.tables[0], self.goals[0])
+        self.moves = RobotMoves.on(state.walls[0])
+        self.height = self.moves.height
+        self.tables = self.moves.table[None]  # (1, A, W * H): every future plays on the one map
+        self.goals = np.array([self.moves.flat(state.goal[0])], dtype=np.int64)
+        self.distance = self.moves.distances(state.goal[0])
         self.rng = np.random.default_rng([int(seed), _SALT])
         self.last_scores = None
 
     def horizon(self, state) -> int:
         """H for the robot's current cell and step (module docstring, horizon cap)."""
         remaining = self.params.max_steps - int(state.t[0])
-        d = int(self.distance[state.robot[0, 0] * self.height + state.robot[0, 1]])
+        d = int(self.distance[state.robot[0, 0], state.robot[0, 1]])
         if self.config.slack is None or d < 0:
             return remaining
         return max(1, min(remaining, d + self.config.slack))
