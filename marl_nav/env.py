@@ -26,9 +26,14 @@ class NavParallelEnv(ParallelEnv):
     ## Action Space
     | agent | space | meaning |
     |---|---|---|
-    | `robot` | `Discrete(4)` | 0 right (+1,0), 1 left (-1,0), 2 up (0,+1), 3 down (0,-1) |
+    | `robot` | `Discrete(4)` (default, `actions = 4`) | 0 right (+1,0), 1 left (-1,0), 2 up (0,+1), 3 down (0,-1) |
+    | `robot`, `actions = 5` | `Discrete(5)` | the 4 above, 4 wait (0,0) |
+    | `robot`, `actions = 8` | `Discrete(8)` | the 4 above, 4 up-right (+1,+1), 5 up-left (-1,+1), 6 down-right (+1,-1), 7 down-left (-1,-1) |
+    | `robot`, `actions = 9` | `Discrete(9)` | the 8 above, 8 wait (0,0) |
     | `obstacle_i` | `MultiDiscrete([5] * k)` | k sub-moves: 0 right, 1 left, 2 up, 3 down, 4 stay |
 
+    A diagonal move past a static obstacle on either side cell is a static collision (no corner
+    cutting); wait keeps the robot on its cell while the obstacles move.
     An obstacle agent left out of the actions dict is driven by the scenario's obstacle policy.
 
     ## Observation Space
@@ -44,19 +49,21 @@ class NavParallelEnv(ParallelEnv):
     the goal are not obstacles for any LiDAR. Everything is built from the cells after the step.
 
     ## Step order
-    1. robot moves; a move off the grid or into a wall is a collision and the robot stays;
+    1. robot moves (or waits); a move off the grid, into a wall or cutting a wall's corner is a
+    collision and the robot stays;
     2. on the goal: success, obstacles do not move; 3. otherwise each obstacle makes k sub-moves
     (sub-move j of every obstacle before sub-move j + 1 of any, obstacles one at a time in index
     order), a sub-move onto a wall, off the grid, onto the goal or onto another obstacle's current
-    cell is blocked, obstacles ignore the robot; 4. collision if a dynamic obstacle is on the robot's
-    new cell at any sub-step 0..k (walking into it, being run over, a swap, passing through at
-    k > 1); truncation when `max_steps` steps are reached without termination; 5. observations from
-    the final positions.
+    cell is blocked, obstacles ignore the robot (under `collision = "enter"` the robot's cell blocks
+    them too); 4. collision if a dynamic obstacle is on the robot's new cell at a sub-step the
+    collision reading checks: "swept" (default) any sub-step 0..k (walking into it, being run over,
+    a swap, passing through at k > 1), "end" sub-steps 0 and k, "enter" sub-step 0; truncation when
+    `max_steps` steps are reached without termination; 5. observations from the final positions.
 
     ## Rewards
     Robot (paper eq. 3, values from the scenario's reward table): +10 goal, -5 any collision,
-    else +0.2 closer to the goal, -0.2 farther, -0.1 same Euclidean distance (kept from the paper;
-    a 4-connected move always changes the distance). Obstacles get 0.
+    else +0.2 closer to the goal, -0.2 farther, -0.1 same Euclidean distance (a wait, or a diagonal
+    move that keeps it; with the paper's 4 moves it never happens). Obstacles get 0.
 
     ## Termination and truncation
     Every agent ends together: terminated on success or collision, truncated at `max_steps`
@@ -74,8 +81,9 @@ class NavParallelEnv(ParallelEnv):
 
     ## Registered configurations
     Scenarios `A`, `B`, `C`, `D` (paper Table 1, our layouts) and `train` (randomized layouts);
-    `marl_nav.parallel_env("A", speed=3)` overrides the obstacle speed, `max_steps`,
-    `lidar_range`, `obstacle_policy` or `rewards`.
+    `marl_nav.parallel_env("A", speed=3, actions=5)` overrides a scenario field: `speed`,
+    `max_steps`, `lidar_range`, `diagonals`, `actions`, `collision`, `obstacle_policy` or `rewards`
+    (`marl_nav.scenario.OVERRIDES`).
     """
 
     metadata = {
@@ -102,7 +110,7 @@ class NavParallelEnv(ParallelEnv):
         robot_obs = spaces.Box(0.0, 1.0, (core.robot_obs_dim(self.sim.params),), np.float32)
         obstacle_obs = spaces.Box(-1.0, 1.0, (core.obstacle_obs_dim(self.sim.params),), np.float32)
         self._observation_spaces = {"robot": robot_obs} | {a: obstacle_obs for a in self.obstacle_names}
-        self._action_spaces = {"robot": spaces.Discrete(core.N_ROBOT_ACTIONS)} | {
+        self._action_spaces = {"robot": spaces.Discrete(self.sim.params.actions)} | {
             a: spaces.MultiDiscrete([core.N_SUBMOVES] * k) for a in self.obstacle_names
         }
         self.np_random, _ = seeding.np_random(None)
@@ -131,8 +139,9 @@ class NavParallelEnv(ParallelEnv):
         if "robot" not in actions:
             raise ValueError("actions must contain 'robot'")
         robot_action = int(actions["robot"])
-        if not 0 <= robot_action < core.N_ROBOT_ACTIONS:
-            raise ValueError(f"robot action {actions['robot']!r} is invalid; allowed: 0 right, 1 left, 2 up, 3 down")
+        n = self.sim.params.actions
+        if not 0 <= robot_action < n:
+            raise ValueError(f"robot action {actions['robot']!r} is invalid; allowed: {core.describe_actions(n)}")
         submoves = self._submoves(actions)
         try:
             result = self.sim.step(robot_action, submoves)

@@ -17,8 +17,9 @@ from marl_nav.sim import RENDER_MODES, Sim
 class RobotEnv(gym.Env):
     """The robot's view of a scenario, for single-agent libraries (SB3, CleanRL).
 
-    Observation `Box(0, 1, (8,))` (12 with the scenario's `diagonals`) and action `Discrete(4)` as the robot agent of
-    `marl_nav.parallel_env`; same rules, rewards and seeding. `info["outcome"]` is the
+    Observation `Box(0, 1, (8,))` (12 with the scenario's `diagonals`) and action `Discrete(n)`,
+    n = the scenario's `actions` (4 by default; 5, 8, 9 add wait and diagonal moves), as the robot
+    agent of `marl_nav.parallel_env`; same rules, rewards and seeding. `info["outcome"]` is the
     `marl_nav.core.Outcome` of the episode so far (`.name` says how it ended), as in the PettingZoo
     view. Registered as `marl_nav/Robot-v0` (`gymnasium.make("marl_nav/Robot-v0", scenario="B")`).
     """
@@ -36,7 +37,7 @@ class RobotEnv(gym.Env):
         self.scenario = self.sim.scenario
         self.render_mode = render_mode
         self.observation_space = spaces.Box(0.0, 1.0, (core.robot_obs_dim(self.sim.params),), np.float32)
-        self.action_space = spaces.Discrete(core.N_ROBOT_ACTIONS)
+        self.action_space = spaces.Discrete(self.sim.params.actions)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -46,7 +47,7 @@ class RobotEnv(gym.Env):
 
     def step(self, action):
         if not self.action_space.contains(action):
-            raise ValueError(f"action {action!r} is invalid; allowed: 0 right, 1 left, 2 up, 3 down")
+            raise ValueError(f"action {action!r} is invalid; allowed: {core.describe_actions(self.action_space.n)}")
         result = self.sim.step(int(action), self.sim.scripted_submoves())
         info = {"outcome": self.sim.outcome, "t": int(self.sim.state.t[0])}
         return (

@@ -6,6 +6,8 @@ name = "A"
 description = "Sparse: a few walls, three random walkers."
 max_steps = 200
 lidar_range = 3
+actions = 4              # robot action set: 4 (paper), 5 (+ wait), 8 (+ diagonals), 9 (both)
+collision = "swept"      # dynamic-collision reading: "swept" (paper), "end" or "enter"
 
 # top-level keys (the map too) come before the first [table]: TOML puts later keys in that table
 map = '''
@@ -49,7 +51,16 @@ from typing import Any
 
 import numpy as np
 
-from marl_nav.core import Params, Rewards, State, concat_states, make_state, seed_to_key
+from marl_nav.core import (
+    ACTION_SETS,
+    COLLISION_READINGS,
+    Params,
+    Rewards,
+    State,
+    concat_states,
+    make_state,
+    seed_to_key,
+)
 
 SCENARIO_DIR = Path(str(resources.files("marl_nav.scenarios")))  # package data: the shipped TOML files
 SYMBOLS = {".": "free", "#": "static obstacle", "S": "start", "G": "goal", "o": "dynamic obstacle"}
@@ -90,6 +101,8 @@ class Scenario:
     max_steps: int = 200
     lidar_range: int = 3
     diagonals: bool = False  # beyond the paper: the robot also senses walkers on its 4 diagonal cells
+    actions: int = 4  # robot action set (core.ACTION_SETS): 4 paper, 5 + wait, 8 + diagonals, 9 both
+    collision: str = "swept"  # dynamic-collision reading (core.COLLISION_READINGS): swept, end, enter
     rewards: Rewards = field(default_factory=Rewards)
     generator: Generator | None = None
 
@@ -121,13 +134,15 @@ class Scenario:
             lidar_range=self.lidar_range,
             diagonals=self.diagonals,
             rewards=self.rewards,
+            actions=self.actions,
+            collision=self.collision,
         )
 
     def with_overrides(self, **overrides: Any) -> Scenario:
-        """A copy with top-level values replaced (speed, max_steps, lidar_range, diagonals, obstacle_policy, rewards)."""
+        """A copy with top-level values replaced (`OVERRIDES`: speed, max_steps, lidar_range, actions, ...)."""
         if not overrides:
             return self
-        allowed = {"speed", "max_steps", "lidar_range", "diagonals", "obstacle_policy", "rewards"}
+        allowed = OVERRIDES
         given = ", ".join(f"{k}={v!r}" for k, v in overrides.items())
         where = f"{self.source} with override {given}"
         for key, value in overrides.items():
@@ -242,7 +257,20 @@ def shortest_path_length(walls: np.ndarray, start: tuple[int, int], goal: tuple[
 # Loading and validation
 
 
-_TOP = {"name": str, "description": str, "max_steps": int, "lidar_range": int, "diagonals": bool, "map": str}
+_TOP = {
+    "name": str,
+    "description": str,
+    "max_steps": int,
+    "lidar_range": int,
+    "diagonals": bool,
+    "actions": int,
+    "collision": str,
+    "map": str,
+}
+# What `Scenario.with_overrides` (and so every env's **overrides) may replace.
+OVERRIDES = frozenset(
+    {"speed", "max_steps", "lidar_range", "diagonals", "actions", "collision", "obstacle_policy", "rewards"}
+)
 _TABLES = {"obstacles", "rewards", "generator"}
 _OBSTACLES = {"policy": str, "speed": int, "positions": list}
 _GENERATOR = {"wall_density": (list, float, int), "n_obstacles": int, "clearance": int}
@@ -338,6 +366,8 @@ def parse_scenario(text: str, source: str = "<memory>") -> Scenario:
         max_steps=doc.get("max_steps", 200),
         lidar_range=doc.get("lidar_range", 3),
         diagonals=doc.get("diagonals", False),
+        actions=doc.get("actions", 4),
+        collision=doc.get("collision", "swept"),
         rewards=_rewards(source, doc.get("rewards", {})),
         generator=_generator(source, generator_table) if generator_table is not None else None,
     )
@@ -486,6 +516,15 @@ def _check_values(s: Scenario, where: str | None = None) -> None:
         raise ScenarioError(f"{src}: field 'lidar_range': must be an integer in 1..{side}, got {s.lidar_range!r}")
     if not isinstance(s.diagonals, bool):
         raise ScenarioError(f"{src}: field 'diagonals': must be true/false, got {s.diagonals!r}")
+    if not (_is_int(s.actions) and s.actions in ACTION_SETS):
+        raise ScenarioError(
+            f"{src}: field 'actions': must be 4 (paper: right, left, up, down), 5 (+ wait), 8 (+ the 4 diagonals)"
+            f" or 9 (+ both), got {s.actions!r}"
+        )
+    if s.collision not in COLLISION_READINGS:
+        raise ScenarioError(
+            f"{src}: field 'collision': must be one of {', '.join(map(repr, COLLISION_READINGS))}, got {s.collision!r}"
+        )
     if s.obstacle_policy not in OBSTACLE_POLICIES:
         raise ScenarioError(
             f"{src}: field 'obstacles.policy': unknown policy {s.obstacle_policy!r}; allowed: {', '.join(sorted(OBSTACLE_POLICIES))}"

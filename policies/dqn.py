@@ -56,8 +56,20 @@ class DQNPlanner(Planner):
         """Observation length the network reads: 8 (paper eq. 1) or 12 (trained with `diagonals`)."""
         return next(m for m in self.net.modules() if isinstance(m, torch.nn.Linear)).in_features
 
+    @cached_property
+    def n_actions(self) -> int:
+        """Robot actions the network scores: 4 (paper), or 5, 8, 9 (trained with `actions`)."""
+        return [m for m in self.net.modules() if isinstance(m, torch.nn.Linear)][-1].out_features
+
+    def reset(self, scenario, state, seed: int) -> None:
+        if scenario.actions != self.n_actions:
+            raise ValueError(
+                f"dqn planner {self.checkpoint or '<in memory>'}: the network scores {self.n_actions} robot actions, "
+                f"the scenario has {scenario.actions}; set `actions = {self.n_actions}` in the scenario (or pass --actions)"
+            )
+
     def q_values(self, observations: np.ndarray) -> np.ndarray:
-        """(B, obs_dim) observations -> (B, 4) Q-values, float32."""
+        """(B, obs_dim) observations -> (B, n_actions) Q-values, float32."""
         obs = np.asarray(observations, dtype=np.float32)
         width = obs.shape[-1] if obs.ndim else 0
         if width != self.obs_dim:

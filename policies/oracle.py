@@ -34,6 +34,8 @@ from marl_nav.policies.reach import advance, move_table
 
 # Behaviours whose sub-moves are functions of (episode key, t, own position) only.
 ROBOT_INDEPENDENT = (RandomWalk, Stationary)
+# Collision readings under which the robot never affects the obstacles ("enter" lets it block them).
+SEED_FIXED_READINGS = ("swept", "end")
 
 
 @dataclass
@@ -59,6 +61,23 @@ def robot_independent_policy(scenario, planner: str = "oracle", policy=None):
     return policy
 
 
+def seed_fixed_reading(scenario, planner: str = "oracle") -> None:
+    """A one-line error when the scenario's collision reading lets the robot change the walkers' future."""
+    if scenario.collision not in SEED_FIXED_READINGS:
+        raise ValueError(
+            f"{planner}: collision reading {scenario.collision!r} lets the robot block the obstacles, so the seed "
+            f"fixes no obstacle trajectory; allowed: {', '.join(SEED_FIXED_READINGS)}"
+        )
+
+
+def checked_cells(params, trajectory: np.ndarray) -> np.ndarray:
+    """(B, J, K, 2): the walker cells of a step's trajectory (B, k+1, K, 2) at the sub-steps the
+    scenario's collision reading checks: all k+1 ("swept") or 0 and k ("end")."""
+    if params.collision == "swept":
+        return trajectory
+    return np.ascontiguousarray(trajectory[:, [0, params.speed]])
+
+
 def solve_all(scenario, seeds, obstacle_policy_=None, chunk: int = 512) -> list[Solution]:
     """The oracle's solution for each seed: batched sweeps over time layers, `chunk` seeds at a time.
 
@@ -70,6 +89,7 @@ def solve_all(scenario, seeds, obstacle_policy_=None, chunk: int = 512) -> list[
     from marl_nav.scenario import load_scenario
 
     scenario = load_scenario(scenario)
+    seed_fixed_reading(scenario)
     policy = robot_independent_policy(scenario, policy=obstacle_policy_)
     seeds = np.atleast_1d(np.asarray(seeds, dtype=np.int64))
     if chunk < 1:
@@ -85,7 +105,7 @@ def _solve_batch(scenario, policy, seeds: np.ndarray) -> list[Solution]:
     batch, horizon = len(seeds), params.max_steps
     rows = np.arange(batch)
     _, width, height = initial.walls.shape
-    tables = move_table(initial.walls)  # (B, A, W * H)
+    tables = move_table(initial.walls, params.actions)  # (B, A, W * H), the core's move rule
     goals = initial.goal[:, 0] * height + initial.goal[:, 1]
     alive = [np.zeros((batch, width * height), dtype=np.uint16)]  # per layer, one bit: "can stand here"
     alive[0][rows, initial.robot[:, 0] * height + initial.robot[:, 1]] = 1
@@ -98,9 +118,10 @@ def _solve_batch(scenario, policy, seeds: np.ndarray) -> list[Solution]:
         trajectory = core.move_obstacles(params, sim, policy(obstacle_obs), active=pending > 0)  # (B, k+1, K, 2)
         sim.t += 1  # the noise of the next step is indexed by the next t, as in core.step
         tracks.append(sim.obstacles.copy())
-        # every cell an obstacle holds after any sub-step 0..k of step t
+        # every cell an obstacle holds at a sub-step of step t the collision reading checks
         alive.append(np.empty_like(alive[0]))
-        running = advance(alive[t], tables, goals, rows, height, trajectory, False, pending, alive[t + 1], reached)
+        cells = checked_cells(params, trajectory)
+        running = advance(alive[t], tables, goals, rows, height, cells, False, pending, alive[t + 1], reached)
         steps[reached > 0] = t + 1  # entering the goal ends the step before the obstacles move
         last[pending > 0] = t + 1
         if not running:
@@ -110,53 +131,55 @@ def _solve_batch(scenario, policy, seeds: np.ndarray) -> list[Solution]:
     solutions = []
     for b in rows:
         goal = (int(initial.goal[b, 0]), int(initial.goal[b, 1]))
-        solution = _solution(layers[:, b], initial.walls[b], goal, steps[b], last[b], horizon)
+        solution = _solution(layers[:, b], tables[b], params, initial.walls[b], goal, steps[b], last[b], horizon)
         solution.obstacles = tracks[: len(solution.actions), b]
         solutions.append(solution)
     return solutions
 
 
-def _solution(alive: np.ndarray, walls: np.ndarray, goal, steps: int, last: int, horizon: int) -> Solution:
-    """Read one seed's path off its alive layers (T'+1, W, H), T' <= horizon (max_steps) the layers swept."""
+def _solution(
+    alive: np.ndarray, table: np.ndarray, params, walls: np.ndarray, goal, steps: int, last: int, horizon: int
+) -> Solution:
+    """Read one seed's path off its alive layers (T'+1, W, H), T' <= horizon (max_steps) the layers
+    swept; `table` (A, W * H) is its move table."""
+    deltas = core.action_deltas(params.actions)
     if steps > 0:
-        cells = _backtrack(alive, steps - 1, goal)
-        return Solution(int(steps), _actions(cells), cells, core.Outcome.SUCCESS)
+        cells = _backtrack(alive, table, deltas, steps - 1, goal)
+        return Solution(int(steps), _actions(cells, deltas), cells, core.Outcome.SUCCESS)
     end = tuple(int(v) for v in np.argwhere(alive[last])[0])
-    cells = _backtrack(alive, last - 1, end) if last > 0 else [end]
+    cells = _backtrack(alive, table, deltas, last - 1, end) if last > 0 else [end]
     outcome = core.Outcome.TIMEOUT if last == horizon else core.Outcome.COLLISION_DYNAMIC
     if outcome == core.Outcome.COLLISION_DYNAMIC:
-        # every move from the last live cell collides; prefer one onto the grid (it meets an obstacle)
+        # every action from the last live cell collides; prefer a legal move (it meets an obstacle)
         x, y = cells[-1]
-        w, h = walls.shape
-        moves = [(x + int(dx), y + int(dy)) for dx, dy in core.ROBOT_DELTAS]
-        free = [(nx, ny) for nx, ny in moves if 0 <= nx < w and 0 <= ny < h and not walls[nx, ny]]
-        if free:
-            cells.append(free[0])
-        else:  # walled in: the core keeps the robot in place and ends in a static or off-grid collision
-            nx, ny = moves[0]
-            outcome = core.Outcome.COLLISION_STATIC if 0 <= nx < w and 0 <= ny < h else core.Outcome.COLLISION_OFF_GRID
-            cells.append((nx, ny))
-    return Solution(None, _actions(cells), cells, outcome)
+        legal = np.flatnonzero(table[:, x * alive.shape[2] + y] >= 0)
+        action = int(legal[0]) if len(legal) else 0
+        if not len(legal):  # walled in: the core keeps the robot in place and ends in a static or off-grid collision
+            outcome = core.robot_move(params, walls, goal, (x, y), action)[1]
+        cells.append((x + int(deltas[action, 0]), y + int(deltas[action, 1])))
+    return Solution(None, _actions(cells, deltas), cells, outcome)
 
 
-def _backtrack(alive: np.ndarray, t: int, end) -> list[tuple[int, int]]:
+def _backtrack(alive: np.ndarray, table: np.ndarray, deltas: np.ndarray, t: int, end) -> list[tuple[int, int]]:
     """Cells from the start to `end`, where `end` is one move from alive[t] (a step t -> t + 1)."""
+    width, height = alive.shape[1:]
     cells = [tuple(end)]
     for s in range(t, -1, -1):
         x, y = cells[-1]
-        for dx, dy in core.ROBOT_DELTAS:  # a predecessor: any live neighbour at layer s
+        for a, (dx, dy) in enumerate(deltas):  # a predecessor: a live cell at layer s whose action a leads here
             px, py = x - int(dx), y - int(dy)
-            if 0 <= px < alive.shape[1] and 0 <= py < alive.shape[2] and alive[s, px, py]:
+            on_grid = 0 <= px < width and 0 <= py < height
+            if on_grid and alive[s, px, py] and table[a, px * height + py] == x * height + y:
                 cells.append((px, py))
                 break
-        else:  # pragma: no cover - alive layers are built from neighbours, so one always exists
+        else:  # pragma: no cover - alive layers are built from moves, so one always exists
             raise AssertionError("oracle: broken reachability layers")
     return cells[::-1]
 
 
-def _actions(cells: list[tuple[int, int]]) -> list[int]:
-    deltas = {tuple(int(v) for v in d): a for a, d in enumerate(core.ROBOT_DELTAS)}
-    return [deltas[(b[0] - a[0], b[1] - a[1])] for a, b in zip(cells, cells[1:], strict=False)]
+def _actions(cells: list[tuple[int, int]], deltas: np.ndarray) -> list[int]:
+    index = {tuple(int(v) for v in d): a for a, d in enumerate(deltas)}
+    return [index[(b[0] - a[0], b[1] - a[1])] for a, b in zip(cells, cells[1:], strict=False)]
 
 
 def solve(scenario, seed: int, obstacle_policy_=None) -> tuple[int | None, list[tuple[int, int]]]:

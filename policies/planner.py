@@ -31,12 +31,13 @@ class Planner:
 
 
 class RandomPlanner(Planner):
-    """Uniform over the four moves, seeded by the episode seed (senses nothing)."""
+    """Uniform over the scenario's robot actions (4 by default), seeded by the episode seed (senses nothing)."""
 
     name = "random"
 
     def reset(self, scenario, state, seed: int) -> None:
         self.rng = np.random.default_rng([int(seed), 0x5EED])
+        self.n_actions = scenario.actions
 
     def act(self, observation, state) -> int:
-        return int(self.rng.integers(4))
+        return int(self.rng.integers(self.n_actions))

@@ -22,25 +22,24 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from marl_nav.core import ROBOT_DELTAS
+from marl_nav import core
 
 
-def move_table(walls: np.ndarray) -> np.ndarray:
-    """(..., A, W * H) int64: the cell each robot action leads to from each cell of the static maps
-    `walls` (..., W, H), -1 for a static collision."""
+def move_table(walls: np.ndarray, actions: int = 4) -> np.ndarray:
+    """(..., A, W * H) int64: the cell each robot action of the `actions` set leads to from each cell
+    of the static maps `walls` (..., W, H), -1 for a static collision. Built from the core's move
+    rule (`core.move_table`: off the grid, into a wall, a diagonal past a wall; wait leads to its
+    own cell), so the planners move exactly as the step does; the goal is a cell like any other."""
     walls = np.asarray(walls, dtype=bool)
     w, h = walls.shape[-2:]
     lead = walls.shape[:-2]
     flat = walls.reshape(-1, w, h)
-    xs, ys = np.meshgrid(np.arange(w), np.arange(h), indexing="ij")
-    table = np.full((len(flat), len(ROBOT_DELTAS), w * h), -1, dtype=np.int64)
-    for a, (dx, dy) in enumerate(ROBOT_DELTAS.tolist()):
-        tx, ty = xs + dx, ys + dy
-        on = ((tx >= 0) & (tx < w) & (ty >= 0) & (ty < h)).reshape(-1)
-        target = (tx * h + ty).reshape(-1)[on]
-        free = ~flat.reshape(len(flat), -1)[:, target]  # (B, on-grid cells): the target is no static obstacle
-        table[:, a, np.flatnonzero(on)] = np.where(free, target, -1)
-    return table.reshape(*lead, len(ROBOT_DELTAS), w * h)
+    params = core.Params(width=w, height=h, n_obstacles=0, actions=actions)
+    nowhere = np.full((len(flat), 2), -1, dtype=np.int64)  # no goal: entering it is a move like any other
+    cells, outcomes = core.move_table(params, flat, nowhere)  # (B, W, H, A, 2), (B, W, H, A)
+    table = np.where(outcomes == core.Outcome.RUNNING, cells[..., 0] * h + cells[..., 1], -1)
+    table = np.ascontiguousarray(table.reshape(len(flat), w * h, actions).transpose(0, 2, 1))
+    return table.reshape(*lead, actions, w * h)
 
 
 def has_diagonals(table: np.ndarray, height: int) -> bool:

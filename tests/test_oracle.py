@@ -12,10 +12,17 @@ from marl_nav.policies.oracle import OraclePlanner, solve, solve_all
 from marl_nav.scenario import parse_scenario
 
 
-def tiny(picture: str, speed: int = 1, max_steps: int = 12, policy: str = "random_walk"):
+def tiny(
+    picture: str,
+    speed: int = 1,
+    max_steps: int = 12,
+    policy: str = "random_walk",
+    actions: int = 4,
+    collision: str = "swept",
+):
     return parse_scenario(
-        f'name = "tiny"\nmax_steps = {max_steps}\nmap = """\n{picture.strip()}\n"""\n'
-        f'[obstacles]\npolicy = "{policy}"\nspeed = {speed}\n'
+        f'name = "tiny"\nmax_steps = {max_steps}\nactions = {actions}\ncollision = "{collision}"\n'
+        f'map = """\n{picture.strip()}\n"""\n[obstacles]\npolicy = "{policy}"\nspeed = {speed}\n'
     )
 
 
@@ -39,7 +46,7 @@ def brute_force_bfs(scenario, seed: int) -> tuple[int | None, bool]:
     for t in range(scenario.max_steps):
         nxt = {}
         for state in frontier.values():
-            for action in range(4):
+            for action in range(scenario.actions):
                 new, outcome = step_copy(scenario, state, action)
                 if outcome == core.Outcome.SUCCESS:
                     return t + 1, False
@@ -59,7 +66,7 @@ def exhaustive(scenario, seed: int) -> int | None:
         nonlocal best
         if best is not None and depth + 1 >= best:
             return
-        for action in range(4):
+        for action in range(scenario.actions):
             new, outcome = step_copy(scenario, state, action)
             if outcome == core.Outcome.SUCCESS:
                 best = depth + 1
@@ -95,6 +102,59 @@ def test_oracle_equals_brute_force_on_tiny_maps(name, speed):
             outcomes.add("success")
             assert path[0] == scenario.start and path[-1] == scenario.goal and len(path) == steps + 1
     assert "success" in outcomes
+
+
+@pytest.mark.parametrize(
+    ("actions", "collision", "speed"),
+    [(4, "end", 1), (4, "end", 3), (5, "swept", 2), (5, "end", 3), (8, "swept", 1), (8, "end", 2), (9, "swept", 3)],
+)
+def test_oracle_equals_brute_force_with_other_actions_and_readings(actions, collision, speed):
+    # the crowded map has walls whose corners a diagonal move may not cut
+    found = set()
+    for name in ("wall_two", "crowded"):
+        scenario = tiny(TINY_MAPS[name], speed=speed, actions=actions, collision=collision)
+        for seed in range(6):
+            solution = solve_all(scenario, [seed])[0]
+            expected, survives = brute_force_bfs(scenario, seed)
+            assert solution.steps == expected, (name, seed)
+            if expected is None:
+                assert (solution.outcome == core.Outcome.TIMEOUT) == survives
+            found.add(solution.outcome)
+            # the plan replays through the env to exactly what the oracle said
+            episode = marl_nav.run_episode(marl_nav.parallel_env(scenario), OraclePlanner(), seed)
+            assert episode.outcome == solution.outcome.name.lower(), (name, seed)
+            assert episode.steps == len(solution.actions)
+    assert core.Outcome.SUCCESS in found
+
+
+def test_the_end_reading_is_never_harder_than_swept():
+    # "end" checks a subset of the sub-steps "swept" checks: the optimum can only shrink, and at
+    # speed 3 some walkers cross the optimal route mid-step, which only "swept" counts
+    better = 0
+    for seed in range(6):
+        swept = solve(tiny(TINY_MAPS["crowded"], speed=3, collision="swept"), seed)[0]
+        end = solve(tiny(TINY_MAPS["crowded"], speed=3, collision="end"), seed)[0]
+        assert end is not None or swept is None
+        assert swept is None or end <= swept
+        better += swept is None and end is not None or (swept is not None and end < swept)
+    assert better >= 2
+
+
+def test_refuses_the_enter_reading():
+    scenario = tiny(TINY_MAPS["open_one"], collision="enter")
+    with pytest.raises(ValueError, match="oracle: collision reading 'enter' lets the robot block the obstacles"):
+        solve(scenario, 0)
+    with pytest.raises(ValueError, match="allowed: swept, end"):
+        marl_nav.run_episode(marl_nav.parallel_env(scenario), OraclePlanner(), 0)
+
+
+def test_wait_and_diagonals_never_make_the_oracle_slower():
+    # each larger action set contains the smaller ones, so the optimum can only shrink
+    for seed in range(6):
+        steps = {n: solve(tiny(TINY_MAPS["wall_two"], speed=2, actions=n), seed)[0] for n in (4, 5, 8, 9)}
+        big = 10**6
+        as_int = {n: big if v is None else v for n, v in steps.items()}
+        assert as_int[9] <= min(as_int[5], as_int[8]) and max(as_int[5], as_int[8]) <= as_int[4], steps
 
 
 def test_oracle_equals_exhaustive_search():

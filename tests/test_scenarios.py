@@ -284,9 +284,12 @@ def test_parse_scenario_names_its_source():
         ({"obstacle_policy": "zigzag"}, ["field 'obstacles.policy'", "allowed: chase, random_walk, stationary"]),
         (
             {"colour": 3},
-            ["override 'colour' is unknown", "allowed: diagonals, lidar_range, max_steps, obstacle_policy"],
+            ["override 'colour' is unknown", "allowed: actions, collision, diagonals, lidar_range, max_steps"],
         ),
         ({"rewards": 3}, ["override 'rewards'", "must be a Rewards or a dict of goal, collision"]),
+        ({"actions": 6}, ["with override actions=6", "field 'actions'", "5 (+ wait), 8 (+ the 4 diagonals) or 9"]),
+        ({"actions": True}, ["field 'actions'", "got True"]),
+        ({"collision": "touch"}, ["field 'collision'", "must be one of 'swept', 'end', 'enter', got 'touch'"]),
         ({"rewards": {"bonus": 1}}, ["unknown field 'rewards.bonus'", "allowed: rewards.goal"]),
     ],
     ids=lambda v: str(v) if isinstance(v, dict) else None,

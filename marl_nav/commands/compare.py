@@ -19,6 +19,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from marl_nav.commands.world import add_world_arguments, world_overrides
+
 DEFAULT_PLANNERS = ("dqn", "dwa", "astar", "oracle")
 DEFAULT_SCENARIOS = ("A", "B", "C", "D")
 
@@ -81,19 +83,14 @@ def add_eval_arguments(p: argparse.ArgumentParser, default_out: str) -> None:
         default=None,
         help="worker processes (default: one per core, at most 2, for 4000+ episodes; 1: in-process)",
     )
-    p.add_argument(
-        "--diagonals",
-        action="store_true",
-        help="beyond the paper: the robot also senses walkers on its 4 diagonal cells, for every planner"
-        " (needed by a dqn checkpoint trained with --diagonals)",
-    )
     p.add_argument("--out", default=default_out, help=f"output folder (default {default_out})")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_world_arguments(p)
 
 
 def scenario_overrides(args) -> dict:
-    """Scenario fields every evaluated map gets from the command line."""
-    return {"diagonals": True} if args.diagonals else {}
+    """Scenario fields every evaluated map gets from the command line (the world flags given)."""
+    return world_overrides(args)
 
 
 def planners_from_args(args) -> list[str]:

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from marl_nav.commands.compare import DEFAULT_PLANNERS, DEFAULT_SCENARIOS, split_names
+from marl_nav.commands.world import add_world_arguments, world_overrides
 
 WHAT = ("environments", "trajectories", "gif")
 END_MARKERS = {"success": "*", "timeout": "s"}  # anything else is a collision: "x"
@@ -57,6 +58,7 @@ def add_parser(subparsers) -> None:
     )
     p.add_argument("--checkpoint", default=None, metavar="PATH", help="dqn checkpoint (default: the shipped one)")
     p.add_argument("--out", default="results/render", help="output folder (default results/render)")
+    add_world_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -151,7 +153,8 @@ def run(args) -> int:
     used = list(dict.fromkeys([*planners, *([args.policy] if "gif" in what else [])]))
     check_planners(used)
     kwargs = planner_kwargs_from_args(args, used)
-    scenarios = [load_scenario(s, speed=args.speed) for s in split_names(args.scenarios, "--scenarios")]
+    world = world_overrides(args)
+    scenarios = [load_scenario(s, speed=args.speed, **world) for s in split_names(args.scenarios, "--scenarios")]
     out = Path(args.out)
     written = []
     if "environments" in what:
@@ -160,7 +163,7 @@ def run(args) -> int:
         built = {name: build_planner(name, kwargs.get(name)) for name in planners}
         written.append(trajectories_figure(scenarios, built, args.seed, out / "trajectories.png"))
     if "gif" in what:
-        scenario = load_scenario(args.scenario, speed=args.speed)
+        scenario = load_scenario(args.scenario, speed=args.speed, **world)
         name = f"episode_{scenario.name}_{args.policy}_{args.seed}.gif"
         path, ep = episode_gif(
             scenario, build_planner(args.policy, kwargs.get(args.policy)), args.policy, args.seed, out / name, args.fps

@@ -57,12 +57,13 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def train_checkpoint(out: Path, episodes: int | None, diagonals: bool = False) -> Path:
-    """Train with the paper protocol (seed 0) into `out/train`; returns that run folder."""
+def train_checkpoint(out: Path, episodes: int | None, world: dict | None = None) -> Path:
+    """Train with the paper protocol (seed 0) into `out/train`, with the world flags given
+    (`world_overrides`: actions, collision, diagonals); returns that run folder."""
     from marl_nav.rl.config import preset
     from marl_nav.rl.train import train
 
-    config = preset("paper", diagonals=diagonals, **({} if episodes is None else {"episodes": episodes}))
+    config = preset("paper", **(world or {}), **({} if episodes is None else {"episodes": episodes}))
     train(config, out / "train")
     return out / "train"  # the dqn planner loads the selected best_model.pt from a run folder
 
@@ -97,7 +98,7 @@ def run(args) -> int:
     if args.train:
         if args.checkpoint is not None:
             raise ValueError("--train and --checkpoint: give one (--train writes its own checkpoint)")
-        args.checkpoint = str(train_checkpoint(out, args.train_episodes, args.diagonals))
+        args.checkpoint = str(train_checkpoint(out, args.train_episodes, scenario_overrides(args)))
         print(f"trained: {args.checkpoint}")
     kwargs = planner_kwargs_from_args(args, planners)
 
@@ -135,6 +136,8 @@ def run(args) -> int:
         "stress scenario": stress_map.name,
         "speeds": ", ".join(f"{k}x" for k in speeds),
         **({"observation": "eq. 1 + 4 diagonal cells (beyond the paper)"} if args.diagonals else {}),
+        **({"robot actions": args.actions} if args.actions else {}),
+        **({"collision reading": args.collision} if args.collision else {}),
         "figure seed": args.seed,
         "machine": f"{platform.machine()}, {platform.python_implementation()} {platform.python_version()}",
     }

@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from marl_nav.commands.world import add_world_arguments, world_overrides
+from marl_nav.core import describe_actions
 from marl_nav.scenario import Scenario, ScenarioError, list_scenarios, load_scenario, shortest_path_length
 
 
@@ -47,10 +49,12 @@ def add_parser(subparsers) -> None:
         default=None,
         help="sample layouts of a generated scenario to print and draw, seeds SEED.. (default 4; fixed maps: 1)",
     )
+    add_world_arguments(p)
     p.set_defaults(func=run_show)
 
     p = sub.add_parser("validate", help="check scenario files: OK or a one-line error each")
     p.add_argument("files", nargs="+", metavar="FILE", help="scenario .toml files (or shipped names)")
+    add_world_arguments(p)
     p.set_defaults(func=run_validate)
 
 
@@ -110,6 +114,8 @@ def describe(s: Scenario) -> str:
         f"dynamic      {s.n_obstacles} obstacles, policy {s.obstacle_policy}, speed k = {s.speed}",
         f"max_steps    {s.max_steps}",
         f"lidar_range  {s.lidar_range}",
+        f"robot        {s.actions} actions ({describe_actions(s.actions)}), collision reading {s.collision}"
+        + (", diagonal sensing" if s.diagonals else ""),
         f"rewards      goal {r.goal:+g}, collision {r.collision:+g}, closer {r.closer:+g}, "
         f"farther {r.farther:+g}, unchanged {r.unchanged:+g}",
     ]
@@ -134,7 +140,7 @@ def layout_ascii(s: Scenario, seed: int) -> str:
 def run_show(args) -> int:
     if args.samples is not None and args.samples < 1:
         raise ValueError(f"--samples: must be >= 1, got {args.samples}")
-    loaded = [load_scenario(name) for name in args.scenarios]
+    loaded = [load_scenario(name, **world_overrides(args)) for name in args.scenarios]
     panels: list[tuple[Scenario, int]] = []  # (scenario, layout seed) per picture panel
     for k, s in enumerate(loaded):
         if k:
@@ -171,7 +177,7 @@ def run_validate(args) -> int:
     failed = 0
     for name in args.files:
         try:
-            s = load_scenario(name)
+            s = load_scenario(name, **world_overrides(args))
         except ScenarioError as err:
             failed += 1
             print(err, file=sys.stderr)

@@ -16,6 +16,7 @@ from collections import Counter
 
 from tqdm import tqdm
 
+from marl_nav.commands.world import add_world_arguments, world_overrides
 from marl_nav.policies import OBSTACLE_POLICIES
 from marl_nav.policies.registry import make_planner, planner_names
 
@@ -66,6 +67,7 @@ def add_parser(subparsers) -> None:
         help="episodes in the GIF (default: all played, at most 10)",
     )
     p.add_argument("--fps", type=float, default=4, help="GIF frames per second (default 4)")
+    add_world_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -104,13 +106,13 @@ def run(args) -> int:
         k: v
         for k, v in (("speed", args.speed), ("max_steps", args.max_steps), ("obstacle_policy", args.obstacle_policy))
         if v is not None
-    }
+    } | world_overrides(args)
     planner = make_planner(args.policy, **parse_policy_args(args.policy_arg))
     env = parallel_env(args.scenario, render_mode="rgb_array" if n_render else None, **overrides)
     s = env.scenario
     print(
         f"scenario {s.name} ({s.width}x{s.height}, {s.n_obstacles} dynamic obstacles, {s.obstacle_policy}, "
-        f"speed {s.speed}, max_steps {s.max_steps}), policy {args.policy}, "
+        f"speed {s.speed}, max_steps {s.max_steps}, {s.actions} robot actions, collision {s.collision}), policy {args.policy}, "
         f"episodes {args.episodes}, seeds {args.seed}..{args.seed + args.episodes - 1}"
     )
 

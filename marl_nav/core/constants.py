@@ -6,7 +6,7 @@ import numpy as np
 
 
 class Action(IntEnum):
-    """Robot actions (paper eq. 2)."""
+    """Robot actions of the paper's set (eq. 2); the first four of every action set."""
 
     RIGHT = 0  # (+1, 0)
     LEFT = 1  # (-1, 0)
@@ -37,11 +37,57 @@ class Outcome(IntEnum):
 
 COLLISIONS = (Outcome.COLLISION_STATIC, Outcome.COLLISION_OFF_GRID, Outcome.COLLISION_DYNAMIC)
 
-# Cell displacement of each robot action / obstacle sub-move, indexed by its value.
-ROBOT_DELTAS = np.array([[1, 0], [-1, 0], [0, 1], [0, -1]], dtype=np.int64)
+# Every robot move, by name: (dx, dy). An action set lists some of them; an action is an index
+# into its set's list (`ACTION_SETS`), so indices 0-3 mean right, left, up, down in every set.
+MOVES = {
+    "right": (1, 0),
+    "left": (-1, 0),
+    "up": (0, 1),
+    "down": (0, -1),
+    "up_right": (1, 1),
+    "up_left": (-1, 1),
+    "down_right": (1, -1),
+    "down_left": (-1, -1),
+    "wait": (0, 0),
+}
+_FOUR = ("right", "left", "up", "down")
+_DIAGONAL_MOVES = ("up_right", "up_left", "down_right", "down_left")
+ACTION_SETS = {
+    4: _FOUR,  # the paper's (default)
+    5: (*_FOUR, "wait"),
+    8: (*_FOUR, *_DIAGONAL_MOVES),  # the authors' follow-up paper
+    9: (*_FOUR, *_DIAGONAL_MOVES, "wait"),
+}
+
+
+def action_names(n: int) -> tuple[str, ...]:
+    """Names of the robot actions of the n-action set, by index (n = 4, 5, 8 or 9)."""
+    if n not in ACTION_SETS:
+        raise ValueError(f"robot action set {n!r} is unknown; allowed: {', '.join(map(str, ACTION_SETS))}")
+    return ACTION_SETS[n]
+
+
+def action_deltas(n: int) -> np.ndarray:
+    """(n, 2) int64 cell change (dx, dy) of each robot action of the n-action set (a fresh copy)."""
+    action_names(n)  # the one-line error for an unknown set
+    return _DELTAS[n].copy()
+
+
+def describe_actions(n: int) -> str:
+    """'0 right, 1 left, 2 up, 3 down' for n = 4, and so on: what error messages list as allowed."""
+    return ", ".join(f"{i} {name.replace('_', '-')}" for i, name in enumerate(action_names(n)))
+
+
+_DELTAS = {n: np.array([MOVES[m] for m in names], dtype=np.int64) for n, names in ACTION_SETS.items()}
+
+# Cell displacement of each robot action of the paper's set / obstacle sub-move, indexed by its value.
+ROBOT_DELTAS = _DELTAS[4].copy()
 SUBMOVE_DELTAS = np.array([[1, 0], [-1, 0], [0, 1], [0, -1], [0, 0]], dtype=np.int64)
-N_ROBOT_ACTIONS = len(ROBOT_DELTAS)
+N_ROBOT_ACTIONS = len(ROBOT_DELTAS)  # of the paper's set; `Params.actions` is the scenario's
 N_SUBMOVES = len(SUBMOVE_DELTAS)
+
+# How a dynamic collision is read (`Params.collision`, docs/env-spec.md section 7), by kernel code.
+COLLISION_READINGS = ("swept", "end", "enter")
 
 # LiDAR beams in world directions, in the paper's order [front, back, right, left].
 BEAMS = np.array([[0, 1], [0, -1], [1, 0], [-1, 0]], dtype=np.int64)

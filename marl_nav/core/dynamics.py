@@ -1,15 +1,20 @@
 """One robot step of B environments: the rules of the world, in one place.
 
 Step order:
-1. The robot moves one cell (paper eq. 2).
+1. The robot moves one cell by its action (`Params.actions`: 4 paper moves, 5 with wait, 8 with
+   the diagonals, 9 with both). A move off the grid or onto a static obstacle is a collision and
+   the robot stays; so is a diagonal move past a static obstacle on either side cell (no corner
+   cutting, `robot_move`). Wait keeps the robot on its cell.
 2. If it stands on the goal, the episode ends in success before any obstacle moves.
 3. Otherwise every dynamic obstacle makes `speed` (k) sub-moves; within a sub-move the obstacles
    move one at a time in index order. A sub-move into a static obstacle, off the grid, onto the
    goal or onto another obstacle's cell is blocked (that obstacle stays for that sub-move).
-   Obstacles ignore the robot.
-4. Termination: collision if the robot tried to leave the grid or enter a static obstacle (it then
-   stays where it was), or if a dynamic obstacle occupies the robot's new cell after any sub-move
-   0..k (walking into it, being run over, a swap, an obstacle passing through at k > 1).
+   Obstacles ignore the robot, except under the "enter" reading, where the robot's cell (after
+   its move) blocks them too.
+4. Termination: the static collisions of (1); a dynamic collision when a dynamic obstacle holds
+   the robot's new cell at the sub-steps the collision reading (`Params.collision`) checks:
+   "swept" (paper, default) every sub-step 0..k (walking into it, being run over, a swap, an
+   obstacle passing through at k > 1); "end" sub-steps 0 and k only; "enter" sub-step 0 only.
    Truncation when t reaches max_steps without termination.
 5. Observations are built afterwards from the final positions (`marl_nav.core.observe`).
 
@@ -22,13 +27,21 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from marl_nav.core.constants import ROBOT_DELTAS, SUBMOVE_DELTAS, Outcome
+from marl_nav.core.constants import (
+    ACTION_SETS,
+    COLLISION_READINGS,
+    SUBMOVE_DELTAS,
+    Outcome,
+    action_deltas,
+    describe_actions,
+)
 from marl_nav.core.world import Params, State
 
 _RUNNING, _SUCCESS = np.int8(Outcome.RUNNING), np.int8(Outcome.SUCCESS)
 _STATIC, _OFF_GRID = np.int8(Outcome.COLLISION_STATIC), np.int8(Outcome.COLLISION_OFF_GRID)
 _DYNAMIC, _TIMEOUT = np.int8(Outcome.COLLISION_DYNAMIC), np.int8(Outcome.TIMEOUT)
 _GOAL, _COLLISION, _CLOSER, _FARTHER, _UNCHANGED = range(5)  # indices into Rewards.as_array()
+_SWEPT, _END, _ENTER = (COLLISION_READINGS.index(r) for r in ("swept", "end", "enter"))  # kernel codes
 
 
 @dataclass
@@ -49,8 +62,27 @@ def _record(trajectory, s, pos):
 
 
 @njit(cache=True, inline="always")
-def _move_one(walls, gx, gy, pos, submoves, active, trajectory):
-    """Sub-moves (K, k) of one environment's obstacles `pos` (K, 2), in place; fills trajectory (k+1, K, 2)."""
+def robot_move_jit(walls, b, gx, gy, x, y, dx, dy):
+    """The robot's move from (x, y) by (dx, dy) in environment b of `walls` (B, W, H) with the goal
+    (gx, gy), static rules only: (new x, new y, outcome int8), outcome RUNNING, SUCCESS,
+    COLLISION_OFF_GRID or COLLISION_STATIC (then the robot stays on (x, y)). `robot_move` is the
+    Python face."""
+    nx, ny = x + dx, y + dy
+    outcome = _RUNNING
+    if nx < 0 or nx >= walls.shape[1] or ny < 0 or ny >= walls.shape[2]:
+        outcome, nx, ny = _OFF_GRID, x, y
+    elif walls[b, nx, ny] or (dx != 0 and dy != 0 and (walls[b, nx, y] or walls[b, x, ny])):
+        outcome, nx, ny = _STATIC, x, y  # a wall, or a diagonal past a wall on a side cell (no corner cutting)
+    elif nx == gx and ny == gy:
+        outcome = _SUCCESS
+    return nx, ny, outcome
+
+
+@njit(cache=True, inline="always")
+def _move_one(walls, gx, gy, bx, by, pos, submoves, active, trajectory):
+    """Sub-moves (K, k) of one environment's obstacles `pos` (K, 2), in place; fills trajectory
+    (k+1, K, 2). (bx, by) is a cell that blocks them besides the rules' (the robot's under "enter";
+    (-1, -1): none)."""
     w, h = walls.shape
     n, k = submoves.shape
     _record(trajectory, 0, pos)
@@ -60,6 +92,8 @@ def _move_one(walls, gx, gy, pos, submoves, active, trajectory):
                 m = submoves[i, j]
                 tx, ty = pos[i, 0] + SUBMOVE_DELTAS[m, 0], pos[i, 1] + SUBMOVE_DELTAS[m, 1]
                 if tx < 0 or tx >= w or ty < 0 or ty >= h or walls[tx, ty] or (tx == gx and ty == gy):
+                    continue
+                if tx == bx and ty == by:
                     continue
                 blocked = False
                 for other in range(n):  # includes itself: a stay targets its own cell, same result
@@ -72,32 +106,43 @@ def _move_one(walls, gx, gy, pos, submoves, active, trajectory):
 
 
 @njit(cache=True)
-def _move_kernel(walls, goal, obstacles, submoves, active, trajectory):
+def _move_kernel(walls, goal, robot, obstacles, submoves, active, robot_blocks, trajectory):
     for b in range(walls.shape[0]):
-        _move_one(walls[b], goal[b, 0], goal[b, 1], obstacles[b], submoves[b], active[b], trajectory[b])
+        bx, by = (robot[b, 0], robot[b, 1]) if robot_blocks else (-1, -1)
+        _move_one(walls[b], goal[b, 0], goal[b, 1], bx, by, obstacles[b], submoves[b], active[b], trajectory[b])
 
 
 @njit(cache=True)
 def _step_kernel(
-    walls, goal, robot, obstacles, t, action, submoves, max_steps, rewards, out_reward, out_outcome, trajectory
+    walls,
+    goal,
+    robot,
+    obstacles,
+    t,
+    action,
+    submoves,
+    deltas,
+    reading,
+    max_steps,
+    rewards,
+    out_reward,
+    out_outcome,
+    trajectory,
 ):
-    w, h = walls.shape[1], walls.shape[2]
     n, k = submoves.shape[1], submoves.shape[2]
+    # checked sub-steps: swept 0, 1, .., k; end 0 and k; enter 0
+    last = 0 if reading == _ENTER else k
+    stride = k if reading == _END else 1
     for b in range(walls.shape[0]):
         ox, oy = robot[b, 0], robot[b, 1]
         gx, gy = goal[b, 0], goal[b, 1]
-        nx, ny = ox + ROBOT_DELTAS[action[b], 0], oy + ROBOT_DELTAS[action[b], 1]
-        outcome = _RUNNING
-        if nx < 0 or nx >= w or ny < 0 or ny >= h:
-            outcome, nx, ny = _OFF_GRID, ox, oy
-        elif walls[b, nx, ny]:
-            outcome, nx, ny = _STATIC, ox, oy
-        elif nx == gx and ny == gy:
-            outcome = _SUCCESS
-        # (2) on the goal the obstacles do not move; (3) otherwise they make their k sub-moves
-        _move_one(walls[b], gx, gy, obstacles[b], submoves[b], outcome != _SUCCESS, trajectory[b])
+        nx, ny, outcome = robot_move_jit(walls, b, gx, gy, ox, oy, deltas[action[b], 0], deltas[action[b], 1])
+        # (2) on the goal the obstacles do not move; (3) otherwise they make their k sub-moves,
+        # under "enter" around the robot's new cell
+        bx, by = (nx, ny) if reading == _ENTER else (-1, -1)
+        _move_one(walls[b], gx, gy, bx, by, obstacles[b], submoves[b], outcome != _SUCCESS, trajectory[b])
         if outcome == _RUNNING:
-            for s in range(k + 1):
+            for s in range(0, last + 1, stride):  # the sub-steps the reading checks
                 for i in range(n):
                     if trajectory[b, s, i, 0] == nx and trajectory[b, s, i, 1] == ny:
                         outcome = _DYNAMIC
@@ -124,25 +169,36 @@ def _step_kernel(
 def move_obstacles(params: Params, state: State, submoves: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
     """Apply the obstacles' sub-moves (B, K, k) in the rules' order; writes `state.obstacles`.
 
-    Environments with `active` False keep their obstacles still. Returns the cells after each
-    sub-move, (B, k+1, K, 2), entry 0 being the cells before any obstacle moved.
+    Environments with `active` False keep their obstacles still. Under the "enter" collision
+    reading `state.robot` (the robot's cell after its move) blocks them too. Returns the cells
+    after each sub-move, (B, k+1, K, 2), entry 0 being the cells before any obstacle moved.
     """
     batch = state.batch_size
     if active is None:
         active = np.ones(batch, dtype=bool)
     trajectory = np.empty((batch, params.speed + 1, params.n_obstacles, 2), dtype=np.int64)
-    _move_kernel(state.walls, state.goal, state.obstacles, _submoves(params, batch, submoves), active, trajectory)
+    _move_kernel(
+        state.walls,
+        state.goal,
+        state.robot,
+        state.obstacles,
+        _submoves(params, batch, submoves),
+        active,
+        params.collision == "enter",
+        trajectory,
+    )
     return trajectory
 
 
 def step(params: Params, state: State, action: np.ndarray, submoves: np.ndarray) -> StepResult:
     """Advance B environments by one robot step, in place.
 
-    action: (B,) robot actions in 0..3; submoves: (B, K, k) obstacle sub-moves in 0..4.
-    Every environment must be running (callers reset finished ones).
+    action: (B,) robot actions in 0..n-1 of the action set n = `params.actions`; submoves: (B, K, k)
+    obstacle sub-moves in 0..4. Every environment must be running (callers reset finished ones).
     """
     batch = state.batch_size
-    action = _in_range(np.ascontiguousarray(action, dtype=np.int64).reshape(batch), _ROBOT_ACTIONS)
+    n = params.actions
+    action = _in_range(np.ascontiguousarray(action, dtype=np.int64).reshape(batch), _ROBOT_ACTIONS[n])
     reward = np.empty(batch, dtype=np.float32)
     outcome = np.empty(batch, dtype=np.int8)
     trajectory = np.empty((batch, params.speed + 1, params.n_obstacles, 2), dtype=np.int64)
@@ -154,6 +210,8 @@ def step(params: Params, state: State, action: np.ndarray, submoves: np.ndarray)
         state.t,
         action,
         _submoves(params, batch, submoves),
+        _DELTAS[n],
+        _READING_CODES[params.collision],
         params.max_steps,
         params.rewards.as_array(),
         reward,
@@ -169,7 +227,9 @@ def _submoves(params: Params, batch: int, submoves) -> np.ndarray:
     return _in_range(submoves, _SUBMOVES)
 
 
-_ROBOT_ACTIONS = ("robot action", "0 right, 1 left, 2 up, 3 down", len(ROBOT_DELTAS))
+_DELTAS = {n: action_deltas(n) for n in ACTION_SETS}  # read-only tables the kernel indexes
+_ROBOT_ACTIONS = {n: ("robot action", describe_actions(n), n) for n in ACTION_SETS}
+_READING_CODES = {reading: code for code, reading in enumerate(COLLISION_READINGS)}
 _SUBMOVES = ("obstacle sub-move", "0 right, 1 left, 2 up, 3 down, 4 stay", len(SUBMOVE_DELTAS))
 
 
@@ -198,3 +258,45 @@ def in_grid(params: Params, xy: np.ndarray) -> np.ndarray:
     """(...,) bool: the cells (..., 2) lie on the grid."""
     x, y = xy[..., 0], xy[..., 1]
     return (x >= 0) & (x < params.width) & (y >= 0) & (y < params.height)
+
+
+def robot_move(params: Params, walls: np.ndarray, goal, cell, action: int) -> tuple[tuple[int, int], Outcome]:
+    """Where the robot's `action` takes it from `cell` on `walls` (W, H), by the static rules of
+    `core.step` (rule 1): ((x, y), outcome) with outcome RUNNING (moved, or waited), SUCCESS (onto
+    `goal`), COLLISION_OFF_GRID or COLLISION_STATIC (a wall, or a diagonal past a wall on either
+    side cell; the robot stays on `cell`). Dynamic obstacles are not considered. Planners call this
+    (or `move_table`) so that they apply exactly the kernel's rule."""
+    n = params.actions
+    if not 0 <= int(action) < n:
+        raise ValueError(f"robot action {action!r} is invalid; allowed: {describe_actions(n)}")
+    dx, dy = _DELTAS[n][int(action)]
+    walls = np.ascontiguousarray(walls, dtype=np.bool_)
+    x, y, outcome = robot_move_jit(walls[None], 0, int(goal[0]), int(goal[1]), int(cell[0]), int(cell[1]), dx, dy)
+    return (int(x), int(y)), Outcome(int(outcome))
+
+
+@njit(cache=True)
+def _table_kernel(walls, goal, deltas, cells, outcomes):
+    for b in range(walls.shape[0]):
+        for x in range(walls.shape[1]):
+            for y in range(walls.shape[2]):
+                for a in range(deltas.shape[0]):
+                    nx, ny, outcome = robot_move_jit(walls, b, goal[b, 0], goal[b, 1], x, y, deltas[a, 0], deltas[a, 1])
+                    cells[b, x, y, a, 0], cells[b, x, y, a, 1] = nx, ny
+                    outcomes[b, x, y, a] = outcome
+
+
+def move_table(params: Params, walls: np.ndarray, goal) -> tuple[np.ndarray, np.ndarray]:
+    """`robot_move` for every cell and action at once: (cells (..., W, H, n, 2) int64, outcomes
+    (..., W, H, n) int8), for `walls` (W, H) and `goal` (2,), or a batch (B, W, H) and (B, 2).
+    Wall cells get entries too (as if the robot stood there); callers ignore them."""
+    walls = np.asarray(walls, dtype=np.bool_)
+    single = walls.ndim == 2
+    walls = np.ascontiguousarray(walls.reshape(-1, *walls.shape[-2:]))
+    goal = np.ascontiguousarray(np.asarray(goal, dtype=np.int64).reshape(-1, 2))
+    batch, w, h = walls.shape
+    n = params.actions
+    cells = np.empty((batch, w, h, n, 2), dtype=np.int64)
+    outcomes = np.empty((batch, w, h, n), dtype=np.int8)
+    _table_kernel(walls, goal, _DELTAS[n], cells, outcomes)
+    return (cells[0], outcomes[0]) if single else (cells, outcomes)

@@ -4,6 +4,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from marl_nav.core.constants import ACTION_SETS, COLLISION_READINGS
+
 
 @dataclass(frozen=True)
 class Rewards:
@@ -31,6 +33,17 @@ class Params:
     lidar_range: int = 3  # R, cells
     diagonals: bool = False  # beyond the paper: the robot also senses walkers on its 4 diagonal cells
     rewards: Rewards = field(default_factory=Rewards)
+    actions: int = 4  # robot action set: 4 (paper), 5 (+ wait), 8 (+ diagonals), 9 (+ both); ACTION_SETS
+    collision: str = "swept"  # dynamic-collision reading: "swept" (paper), "end" or "enter"; env-spec section 7
+
+    def __post_init__(self):
+        # the kernels index tables with these unchecked: refuse bad values before any kernel runs
+        if self.actions not in ACTION_SETS:
+            raise ValueError(f"Params.actions {self.actions!r} is invalid; allowed: {', '.join(map(str, ACTION_SETS))}")
+        if self.collision not in COLLISION_READINGS:
+            raise ValueError(
+                f"Params.collision {self.collision!r} is invalid; allowed: {', '.join(COLLISION_READINGS)}"
+            )
 
 
 @dataclass

@@ -121,6 +121,8 @@ def _run_batched(scenario: Scenario, planner, seeds: Iterable[int]) -> Episodes:
     params, drive, seeds, outcome, steps = _prepare(scenario, seeds)
     n = len(seeds)
     state = scenario.initial_state(seeds)
+    if n and hasattr(planner, "reset"):  # a batched planner checks the scenario there (the DQN: its action count)
+        planner.reset(scenario, state, int(seeds[0]))
     clearance = _clearance(state.robot, state.obstacles)
     alive = np.arange(n)
     planning = 0.0

@@ -21,6 +21,8 @@ from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from marl_nav.core.constants import ACTION_SETS, COLLISION_READINGS
+
 LOSSES = ("l2", "smooth_l1")
 EPS_SCHEDULES = ("episode", "linear")
 TARGETS = ("none", "hard", "soft")
@@ -46,6 +48,11 @@ class TrainConfig:
         "beyond the paper: the robot also senses walkers on its 4 diagonal cells (observation 8 -> 12),"
         " in training and in the end-of-run evaluation",
     )
+    actions: int = _param(
+        4,
+        "robot action set: 4 (paper), 5 (+ wait), 8 (+ diagonal moves), 9 (both); the Q-network scores that many",
+    )
+    collision: str = _param("swept", "dynamic-collision reading: swept (paper), end or enter (docs/env-spec.md)")
     episodes: int = _param(3000, "training episodes (paper N = 3000)")
     max_steps: int = _param(200, "step limit of an episode (paper T = 200)")
     max_env_steps: int = _param(0, "stop after this many env steps even before --episodes (0: no limit)")
@@ -96,6 +103,8 @@ class TrainConfig:
             "preset": (self.preset in PRESETS, ", ".join(PRESETS)),
             "loss": (self.loss in LOSSES, ", ".join(LOSSES)),
             "target": (self.target in TARGETS, ", ".join(TARGETS)),
+            "actions": (self.actions in ACTION_SETS, ", ".join(map(str, ACTION_SETS))),
+            "collision": (self.collision in COLLISION_READINGS, ", ".join(COLLISION_READINGS)),
             "episodes": (self.episodes >= 1, ">= 1"),
             "max_steps": (self.max_steps >= 1, ">= 1"),
             "max_env_steps": (self.max_env_steps >= 0, ">= 0"),
@@ -204,7 +213,13 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
                 _flag(f.name), type=kind, nargs="+", default=None, metavar=f.name.upper(), help=help_text
             )
         else:
-            choices = {"loss": LOSSES, "target": TARGETS, "eps_schedule": EPS_SCHEDULES}.get(f.name)
+            choices = {
+                "loss": LOSSES,
+                "target": TARGETS,
+                "eps_schedule": EPS_SCHEDULES,
+                "actions": sorted(ACTION_SETS),
+                "collision": COLLISION_READINGS,
+            }.get(f.name)
             parser.add_argument(_flag(f.name), type=type(default), choices=choices, default=None, help=help_text)
 
 

@@ -9,7 +9,7 @@ so a policy written for one runs on the other:
 | key | shape | dtype |
 |---|---|---|
 | ("robot", "observation") | [*B, 1, 8] (12 with `diagonals`) | float32, in [0, 1] |
-| ("robot", "action") | [*B, 1] | int64, 0..3 |
+| ("robot", "action") | [*B, 1] | int64, 0..n-1 (`Categorical(n)`, n = `actions`: 4 default, 5, 8, 9) |
 | ("robot", "reward") | [*B, 1, 1] | float32 |
 | ("robot", "done" / "terminated" / "truncated") | [*B, 1, 1] | bool |
 | ("robot", "info", "outcome") | [*B, 1] | float32, a `core.Outcome` value (0 while running) |
@@ -62,10 +62,11 @@ class NavEnv(EnvBase):
         seed: the seed of env 0 (see the module docstring); None draws one at random.
         device: where the tensordicts live (the simulation itself runs on the CPU).
         categorical_actions: actions as indices (default, as PettingZooWrapper's default) or, if
-            False, one-hot: ("robot", "action") [*B, 1, 4], ("obstacle", "action") [*B, K, k, 5].
+            False, one-hot: ("robot", "action") [*B, 1, n], ("obstacle", "action") [*B, K, k, 5].
         obstacle_policy: drives the obstacles when a step's tensordict has no
             ("obstacle", "action"); default the scenario's policy.
-        **overrides: scenario overrides (speed, max_steps, lidar_range, obstacle_policy, rewards).
+        **overrides: scenario overrides (`marl_nav.scenario.OVERRIDES`: speed, max_steps, lidar_range,
+            diagonals, actions, collision, obstacle_policy, rewards).
 
     The episode of an env ends (done) on success, collision or timeout; step it again only after
     resetting it (a `Collector` or `rollout` does so through the "_reset" mask).
@@ -131,9 +132,8 @@ class NavEnv(EnvBase):
         )
         obs = {ROBOT: Composite(observation=robot_obs, info=info, shape=(*B, 1))}
         choice = Categorical if self.categorical_actions else OneHot
-        robot_action = choice(
-            core.N_ROBOT_ACTIONS, _action_shape((*B, 1), core.N_ROBOT_ACTIONS, choice), device=dev, dtype=torch.int64
-        )
+        n = self.params.actions
+        robot_action = choice(n, _action_shape((*B, 1), n, choice), device=dev, dtype=torch.int64)
         actions = {ROBOT: Composite(action=robot_action, shape=(*B, 1))}
         rewards = {ROBOT: Composite(reward=Unbounded((*B, 1, 1), device=dev), shape=(*B, 1))}
         dones = {ROBOT: _done_spec((*B, 1), dev)}
@@ -261,9 +261,10 @@ class NavEnv(EnvBase):
             action = action.argmax(-1)
         action = action.reshape(self.n_envs).cpu().numpy()
         # the compiled kernels index their move tables with the actions unchecked
-        if action.min() < 0 or action.max() >= core.N_ROBOT_ACTIONS:
+        n = self.params.actions
+        if action.min() < 0 or action.max() >= n:
             raise ValueError(
-                f"NavEnv.step: robot actions must be in 0..3 (right, left, up, down), got {action.tolist()[:10]}"
+                f"NavEnv.step: robot actions must be in 0..{n - 1} ({core.describe_actions(n)}), got {action.tolist()[:10]}"
             )
         submoves = tensordict.get((OBSTACLE, "action"), None) if self.n_obstacles else None
         if submoves is None:

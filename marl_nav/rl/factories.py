@@ -56,8 +56,10 @@ def robot_transitions(data):
 
 
 def make_scenario(cfg: TrainConfig, name: str | None = None) -> Scenario:
-    """The training scenario (or `name`) with the config's episode length (and diagonal sensing if set)."""
-    overrides = {"max_steps": cfg.max_steps} | ({"diagonals": True} if cfg.diagonals else {})
+    """The training scenario (or `name`) with the config's episode length and world options
+    (action set, collision reading, diagonal sensing if set)."""
+    overrides = {"max_steps": cfg.max_steps, "actions": cfg.actions, "collision": cfg.collision}
+    overrides |= {"diagonals": True} if cfg.diagonals else {}
     return load_scenario(name or cfg.scenario, **overrides)
 
 

@@ -13,7 +13,16 @@ from marl_nav import core
 ODD_REWARDS = core.Rewards(goal=7.5, collision=-3.25, closer=0.375, farther=-0.625, unchanged=-0.0625)
 
 
-def world(picture: str, speed: int = 1, max_steps: int = 200, lidar_range: int = 3, rewards=None, key: int = 0):
+def world(
+    picture: str,
+    speed: int = 1,
+    max_steps: int = 200,
+    lidar_range: int = 3,
+    rewards=None,
+    key: int = 0,
+    actions: int = 4,
+    collision: str = "swept",
+):
     """(Params, State with B = 1) of the drawn map."""
     lines = [line.strip() for line in picture.strip().splitlines()]
     width, height = len(lines[0]), len(lines)
@@ -44,6 +53,8 @@ def world(picture: str, speed: int = 1, max_steps: int = 200, lidar_range: int =
         max_steps=max_steps,
         lidar_range=lidar_range,
         rewards=rewards or core.Rewards(),
+        actions=actions,
+        collision=collision,
     )
     cells = [obstacles[i] for i in range(len(obstacles))]
     state = core.make_state(

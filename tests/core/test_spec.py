@@ -52,3 +52,26 @@ def test_the_index_order_pictures():
         for i, (x, _) in enumerate(cells(state)):
             drawn[x] = str(i)
         assert "".join(drawn) == after
+
+
+def test_the_corner_rule_example():
+    expected = {4: ((1, 1), core.Outcome.COLLISION_STATIC), 5: ((0, 2), core.Outcome.RUNNING)}
+    expected[6] = ((1, 1), core.Outcome.COLLISION_STATIC)
+    for action, (cell, outcome) in expected.items():
+        params, state = world("...G\n....\n.R#.\n....", actions=8)
+        result = step1(params, state, action)
+        assert (tuple(int(v) for v in state.robot[0]), result.outcome[0]) == (cell, outcome)
+
+
+def test_the_collision_readings_example():
+    table = {
+        "swept": ([(1, 3), (1, 2), (1, 1), (1, 0)], core.Outcome.COLLISION_DYNAMIC),
+        "end": ([(1, 3), (1, 2), (1, 1), (1, 0)], core.Outcome.RUNNING),
+        "enter": ([(1, 3), (1, 2), (1, 2), (1, 2)], core.Outcome.RUNNING),
+    }
+    for reading, (track, outcome) in table.items():
+        params, state = world("...G\n.0..\n....\nR...\n....", speed=3, collision=reading)
+        d = SubMove.DOWN
+        result = step1(params, state, core.Action.RIGHT, submoves(params, [d, d, d]))
+        assert [tuple(int(v) for v in c[0]) for c in result.trajectory[0]] == track
+        assert result.outcome[0] == outcome

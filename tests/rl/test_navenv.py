@@ -35,8 +35,11 @@ pytestmark = pytest.mark.filterwarnings("error")
 ACTION_P = [0.35, 0.15, 0.35, 0.15]
 
 
-def action_table(n_envs: int, n_steps: int, seed: int = 0) -> np.ndarray:
-    return np.random.default_rng(seed).choice(4, size=(n_envs, n_steps), p=ACTION_P)
+def action_table(n_envs: int, n_steps: int, seed: int = 0, n_actions: int = 4) -> np.ndarray:
+    # with a larger action set, the extra actions (wait, diagonals) share a fifth of the mass
+    extra = n_actions - 4
+    p = ACTION_P if not extra else [0.8 * q for q in ACTION_P] + [0.2 / extra] * extra
+    return np.random.default_rng(seed).choice(n_actions, size=(n_envs, n_steps), p=p)
 
 
 class TableActor(TensorDictModule):
@@ -61,8 +64,8 @@ def env_seeds(seed: int, n: int) -> list[int]:
     return seeds
 
 
-def pettingzoo_run(scenario, seed: int, actions: np.ndarray, **overrides) -> dict:
-    """One env of the PettingZoo view over `len(actions)` steps, reset when its episode ends.
+def pettingzoo_run(scenario, seed: int, table: np.ndarray, **overrides) -> dict:
+    """One env of the PettingZoo view over `len(table)` steps (robot actions), reset when its episode ends.
 
     The first episode has `seed`, later ones the env's own draws (`reset()` without a seed);
     the obstacles are left to the scenario's policy (random walk).
@@ -71,7 +74,7 @@ def pettingzoo_run(scenario, seed: int, actions: np.ndarray, **overrides) -> dic
     rows = {key: [] for key in ("robot_obs", "obstacle_obs", "reward", "terminated", "truncated", "outcome")}
     rows.update(next_robot_obs=[], next_obstacle_obs=[], episode_seed=[])
     obs, _ = env.reset(seed=seed)
-    for action in actions:
+    for action in table:
         rows["episode_seed"].append(env.sim.seed)
         rows["robot_obs"].append(obs["robot"])
         rows["obstacle_obs"].append(np.stack([obs[a] for a in env.obstacle_names]))
@@ -95,12 +98,15 @@ def pettingzoo_run(scenario, seed: int, actions: np.ndarray, **overrides) -> dic
         ("train", 3, {}),
         ("C", 3, {"speed": 3}),
         ("D", 2, {"diagonals": True}),
+        ("B", 2, {"actions": 5, "collision": "end", "speed": 2}),
+        ("C", 2, {"actions": 8}),
+        ("A", 2, {"actions": 9, "collision": "enter", "max_steps": 20}),
     ],
 )
 def test_same_trajectories_as_the_pettingzoo_env(scenario, batch, overrides):
     """Step for step, over several episodes per env (auto-reset), with the obstacles' module."""
     n_steps, seed = 80, 11
-    table = action_table(batch, n_steps)
+    table = action_table(batch, n_steps, n_actions=overrides.get("actions", 4))
     env = NavEnv(scenario, batch_size=[batch], seed=seed, **overrides)
     policy = make_policy(TableActor(table), "random_walk")
     data = env.rollout(n_steps, policy, break_when_any_done=False)
@@ -184,6 +190,9 @@ def test_episode_seed_chains_over_many_episodes():
         ("C", 2, {}),
         ("D", 3, {"speed": 3}),
         ("C", 2, {"diagonals": True}),
+        ("A", 2, {"actions": 5}),
+        ("B", 1, {"actions": 8, "collision": "end"}),
+        ("train", 2, {"actions": 9, "collision": "enter", "speed": 2}),
     ],
 )
 def test_check_env_specs(scenario, batch, overrides):
@@ -356,7 +365,9 @@ def test_bad_arguments_give_clear_errors():
     td = env.reset()
     with pytest.raises(KeyError, match="no \\('robot', 'action'\\)"):
         env.step(td.clone())
-    with pytest.raises(ValueError, match=r"robot actions must be in 0..3 \(right, left, up, down\), got \[0, 4\]"):
+    with pytest.raises(
+        ValueError, match=r"robot actions must be in 0..3 \(0 right, 1 left, 2 up, 3 down\), got \[0, 4\]"
+    ):
         env.step(td.clone().set(("robot", "action"), torch.tensor([[0], [4]])))
     bad = td.clone().set(("robot", "action"), torch.zeros(2, 1, dtype=torch.int64))
     bad["obstacle", "action"] = torch.full((2, 3, 1), 5)

@@ -188,3 +188,19 @@ def test_diagonal_sensing_trains_a_12_input_network(corridor, tmp_path):
     assert planner.act_batch(robot_obs).shape == (1,)
     with pytest.raises(ValueError, match=r"reads 12 observation values, the scenario gives 8; set `diagonals = true`"):
         planner.act_batch(robot_obs[:, :8])
+
+
+def test_training_follows_the_action_set(corridor, tmp_path):
+    # the Q-network scores the config's action set; the planner refuses a scenario with another
+    cfg = preset("paper", scenario=corridor, episodes=3, max_steps=8, actions=9, collision="end", eval_episodes=0)
+    train(replace(cfg, compile=False, select_every=0), tmp_path, progress=False)
+    planner = DQNPlanner(tmp_path)
+    assert planner.n_actions == 9
+    scenario = load_scenario(corridor, actions=9)
+    planner.reset(scenario, scenario.initial_state([0]), 0)
+    assert run_episodes(scenario, planner, [0, 1]).outcome.shape == (2,)
+    with pytest.raises(ValueError, match="scores 9 robot actions, the scenario has 4; set `actions = 9`"):
+        run_episodes(load_scenario(corridor), planner, [0])
+    assert TrainConfig.load(tmp_path / "config.json").actions == 9
+    with pytest.raises(ValueError, match="config field 'actions' = 6 is invalid; allowed: 4, 5, 8, 9"):
+        preset("paper", actions=6)

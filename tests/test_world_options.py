@@ -1,0 +1,122 @@
+"""The world's options (docs/env-spec.md) in every view, under the ecosystem's checkers.
+
+Each option is a scenario field, an override of `parallel_env`, `robot_env` and `NavEnv`, and a
+flag of the commands that take a scenario; here each runs through PettingZoo's
+`parallel_api_test` and `parallel_seed_test`, Gymnasium's `check_env` and TorchRL's
+`check_env_specs` (native and through `PettingZooWrapper`), warnings as errors.
+"""
+
+import pytest
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+from torchrl.envs import PettingZooWrapper
+from torchrl.envs.utils import check_env_specs
+
+import marl_nav
+from marl_nav import cli
+from marl_nav.core import Outcome
+from marl_nav.rl import NavEnv
+from marl_nav.scenario import parse_scenario
+
+pytestmark = pytest.mark.filterwarnings("error")
+
+# (scenario, overrides): each option alone, and a few combinations
+OPTIONS = [
+    ("A", {"actions": 5}),
+    ("B", {"actions": 8}),
+    ("C", {"actions": 9, "collision": "end"}),
+    ("D", {"collision": "enter", "speed": 2}),
+    ("train", {"actions": 5, "collision": "enter"}),
+]
+IDS = [f"{s}-" + "-".join(f"{k}={v}" for k, v in o.items()) for s, o in OPTIONS]
+
+
+def seeded_env(scenario, seed=0, **overrides):
+    env = marl_nav.parallel_env(scenario, **overrides)
+    for i, agent in enumerate(env.possible_agents):
+        env.action_space(agent).seed(seed + i)
+    return env
+
+
+@pytest.mark.parametrize(("scenario", "overrides"), OPTIONS, ids=IDS)
+def test_pettingzoo_checkers(scenario, overrides):
+    parallel_api_test(seeded_env(scenario, **overrides), num_cycles=100)
+    parallel_seed_test(lambda: seeded_env(scenario, **overrides), num_cycles=100)
+
+
+@pytest.mark.parametrize(("scenario", "overrides"), OPTIONS, ids=IDS)
+def test_gymnasium_and_torchrl_checkers(scenario, overrides):
+    env = marl_nav.robot_env(scenario, **overrides)
+    assert env.action_space.n == overrides.get("actions", 4)
+    check_env(env, skip_render_check=True)
+    native = NavEnv(scenario, batch_size=[2], seed=0, **overrides)
+    check_env_specs(native, seed=0)
+    wrapper = PettingZooWrapper(marl_nav.parallel_env(scenario, **overrides))
+    check_env_specs(wrapper, seed=0)
+    n = overrides.get("actions", 4)
+    assert (
+        native.full_action_spec["robot", "action"].space.n == n == wrapper.full_action_spec["robot", "action"].space.n
+    )
+
+
+def test_the_scenario_file_fields():
+    text = 'name = "t"\nactions = 9\ncollision = "end"\nmap = """\nS..\n..G\n"""\n'
+    scenario = parse_scenario(text)
+    assert (scenario.actions, scenario.collision) == (9, "end")
+    assert (scenario.params().actions, scenario.params().collision) == (9, "end")
+    assert marl_nav.parallel_env(scenario).action_space("robot").n == 9
+    with pytest.raises(marl_nav.ScenarioError, match=r"^<memory>: field 'actions': must be 4 \(paper"):
+        parse_scenario(text.replace("actions = 9", "actions = 3"))
+    with pytest.raises(marl_nav.ScenarioError, match=r"^<memory>: field 'collision': must be a string, got 1$"):
+        parse_scenario(text.replace('collision = "end"', "collision = 1"))
+    with pytest.raises(marl_nav.ScenarioError, match="field 'collision': must be one of 'swept', 'end', 'enter'"):
+        parse_scenario(text.replace('"end"', '"late"'))
+
+
+def test_views_refuse_actions_outside_the_set():
+    env = marl_nav.parallel_env("A", actions=5)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="robot action 5 is invalid; allowed: 0 right, 1 left, 2 up, 3 down, 4 wait"):
+        env.step({"robot": 5})
+    assert env.step({"robot": 4})[0]["robot"].shape == (8,)  # wait is accepted
+    gym_env = marl_nav.robot_env("A", actions=8)
+    gym_env.reset(seed=0)
+    with pytest.raises(ValueError, match="action 8 is invalid; allowed: 0 right, .* 7 down-left"):
+        gym_env.step(8)
+
+
+def test_wait_through_the_pettingzoo_env():
+    env = marl_nav.parallel_env("A", actions=5)
+    obs, _ = env.reset(seed=3)
+    cell = tuple(env.sim.state.robot[0])
+    _, rewards, _, _, infos = env.step({"robot": 4})
+    assert tuple(env.sim.state.robot[0]) == cell and infos["robot"]["outcome"] == Outcome.RUNNING
+    assert rewards["robot"] == pytest.approx(env.scenario.rewards.unchanged)
+
+
+def test_the_cli_world_flags(capsys):
+    assert cli.main(["simulate", "--scenario", "A", "--policy", "random", "--episodes", "2", "--actions", "9"]) == 0
+    out = capsys.readouterr().out
+    assert "9 robot actions, collision swept" in out
+    assert cli.main(["scenarios", "show", "A", "--actions", "5", "--collision", "end"]) == 0
+    assert "5 actions (0 right, 1 left, 2 up, 3 down, 4 wait), collision reading end" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        cli.main(["compare", "--actions", "6"])
+    assert "invalid choice: 6" in capsys.readouterr().err
+    # every command that takes a scenario has the flags
+    parser = cli.build_parser()
+    for argv in (["simulate"], ["compare"], ["stress"], ["reproduce"], ["render"], ["scenarios", "show", "A"]):
+        args = parser.parse_args([*argv, "--actions", "8", "--collision", "enter"])
+        assert (args.actions, args.collision) == (8, "enter"), argv
+    args = parser.parse_args(["train", "--actions", "5", "--collision", "end"])
+    assert (args.actions, args.collision) == (5, "end")
+
+
+def test_compare_passes_the_flags_to_every_map(tmp_path):
+    out = tmp_path / "cmp"
+    argv = ["compare", "--scenarios", "A", "--planners", "random", "--episodes", "20", "--actions", "5"]
+    assert cli.main([*argv, "--collision", "end", "--out", str(out), "--quiet"]) == 0
+    import json
+
+    meta = json.loads((out / "table1.json").read_text())["meta"]
+    assert meta["actions"] == 5 and meta["collision"] == "end"
