@@ -17,13 +17,18 @@ import numpy as np
 import pytest
 
 import marl_nav
-from marl_nav.policies.astar import AStarPlanner, free_moves
+from marl_nav import core
+from marl_nav.policies.astar import AStarPlanner
 
 FIXTURE = Path(__file__).parent / "data" / "default_episodes.npz"
 MAPS = ("A", "B", "C", "D", "train")
 SEEDS = (0, 7, 1_000_000)
 DRIVERS = ("scripted", "wander", "astar")
-SPEEDS = {"B": 3}  # one map also at speed 3, so sub-move trajectories are covered
+SPEEDS = {"B": 3}
+LEGAL = (
+    core.Outcome.RUNNING,
+    core.Outcome.SUCCESS,
+)  # moves that stay on the grid and out of walls  # one map also at speed 3, so sub-move trajectories are covered
 
 
 def record(scenario: str, seed: int, driver: str) -> dict[str, np.ndarray]:
@@ -50,7 +55,12 @@ def record(scenario: str, seed: int, driver: str) -> dict[str, np.ndarray]:
         if driver == "astar":
             action = planner.act(obs["robot"], env.sim.state)
         elif driver == "wander":  # uniform over the moves that stay on the grid and out of walls
-            moves = [a for a, _ in free_moves(env.sim.state.walls[0], env.sim.state.robot[0])]
+            state, params = env.sim.state, env.sim.params
+            moves = [
+                a
+                for a in range(4)
+                if core.robot_move(params, state.walls[0], state.goal[0], state.robot[0], a)[1] in LEGAL
+            ]
             action = moves[int(wander.integers(len(moves)))]
         else:
             action = int(script[t])
