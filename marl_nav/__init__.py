@@ -4,6 +4,7 @@ import gymnasium
 
 from marl_nav.env import Episode, NavParallelEnv, parallel_env, run_episode
 from marl_nav.gym_env import RobotEnv, robot_env
+from marl_nav.obstacle_env import ObstacleParallelEnv, obstacle_env
 from marl_nav.scenario import Scenario, ScenarioError, list_scenarios, load_scenario
 
 __version__ = "0.1.0"
@@ -14,11 +15,13 @@ if "marl_nav/Robot-v0" not in gymnasium.registry:
 __all__ = [
     "Episode",
     "NavParallelEnv",
+    "ObstacleParallelEnv",
     "RobotEnv",
     "Scenario",
     "ScenarioError",
     "list_scenarios",
     "load_scenario",
+    "obstacle_env",
     "parallel_env",
     "robot_env",
     "run_episode",

@@ -103,3 +103,134 @@ def load_model(path: str | Path) -> nn.Module:
             f"{path}: weights do not fit an MLP {obj['hidden']}: {str(err).splitlines()[0]}"
         ) from None
     return net.eval()
+
+
+# ---------------------------------------------------------------------------------------------
+# Learned obstacle policies (`ObstacleMLP`), saved by `marl-nav train-obstacles`
+
+OBSTACLE_FORMAT, OBSTACLE_VERSION = "marl_nav.obstacle_mlp", 2
+NOISE_START = 8  # index of u_1 in an obstacle observation (core.observe): 8 values, then k noise values
+
+
+def sample_submoves(logits: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+    """Sub-moves drawn from softmax(logits) (..., k, 5) by inverse CDF with uniforms `noise` (..., k).
+
+    With the observation's noise values u as the uniforms, a learned obstacle's sub-move j is the
+    first move whose cumulative probability exceeds u_j: a draw from the policy that the episode
+    seed fixes, like the scripted random walk's (env-spec section 11).
+    """
+    cdf = logits.softmax(-1).cumsum(-1)
+    return (noise.unsqueeze(-1) >= cdf).sum(-1).clamp(max=logits.shape[-1] - 1)
+
+
+class ObstacleMLP(nn.Module):
+    """A learned obstacle behaviour: the logits of each obstacle's k sub-moves from its features.
+
+    An obstacle's observation is the core's 8 + k values (position, LiDAR, robot offset, then its
+    k noise values u) and, for an objective that observes more (`marl_nav.objectives`, e.g. the
+    waypoint offset of `yield`), `extra_obs` values after them. The features are the observation
+    without the noise, 8 + extra_obs values; `logits(obs)` maps them to (..., K, k, 5); calling
+    the module acts: sub-move j is drawn from its softmax by inverse CDF with u_j
+    (`sample_submoves`), so the noise is the policy's only randomness and a seed fixes it.
+
+    `n_agents=None`: one MLP for every obstacle (shared parameters, any K); `n_agents=K`: one MLP
+    per obstacle index (independent parameters, a `MultiAgentMLP` with `share_params=False`).
+    """
+
+    def __init__(
+        self,
+        speed: int = 1,
+        hidden: tuple[int, ...] = (64, 64),
+        n_agents: int | None = None,
+        extra_obs: int = 0,
+        objective: str = "",
+    ):
+        super().__init__()
+        from torchrl.modules import MultiAgentMLP
+
+        self.speed, self.hidden = int(speed), tuple(int(h) for h in hidden)
+        self.n_agents, self.extra_obs, self.objective = n_agents, int(extra_obs), objective
+        self.obs_dim = NOISE_START + self.speed + self.extra_obs
+        n_in, n_out = NOISE_START + self.extra_obs, self.speed * 5
+        if n_agents is None:
+            self.net = MLP(in_features=n_in, out_features=n_out, num_cells=list(self.hidden), activation_class=nn.Tanh)
+        else:
+            self.net = MultiAgentMLP(
+                n_in, n_out, int(n_agents), centralized=False, share_params=False, num_cells=list(self.hidden),
+                activation_class=nn.Tanh,
+            )  # fmt: skip
+
+    def _check(self, obs: torch.Tensor) -> None:
+        if obs.shape[-1] != self.obs_dim:
+            extra = f" + {self.extra_obs} of objective {self.objective!r}" if self.extra_obs else ""
+            raise ValueError(
+                f"ObstacleMLP for speed {self.speed} reads observations of {self.obs_dim} values"
+                f" (8 + k{extra}), got {obs.shape[-1]}"
+            )
+        if self.n_agents is not None and (obs.ndim < 2 or obs.shape[-2] != self.n_agents):
+            got = obs.shape[-2] if obs.ndim >= 2 else 1
+            raise ValueError(f"ObstacleMLP with independent parameters drives {self.n_agents} obstacles, got {got}")
+
+    def features(self, obs: torch.Tensor) -> torch.Tensor:
+        """The network's input: the observation without its k noise values."""
+        return torch.cat([obs[..., :NOISE_START], obs[..., NOISE_START + self.speed :]], -1)
+
+    def noise(self, obs: torch.Tensor) -> torch.Tensor:
+        """The observation's k noise values (..., k), the uniforms of the sub-move draws."""
+        return obs[..., NOISE_START : NOISE_START + self.speed]
+
+    def logits(self, obs: torch.Tensor) -> torch.Tensor:
+        """(..., K, 8 + k + extra_obs) observations -> (..., K, k, 5) sub-move logits."""
+        self._check(obs)
+        return self.net(self.features(obs)).unflatten(-1, (self.speed, 5))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return sample_submoves(self.logits(obs), self.noise(obs))
+
+
+def save_obstacle_policy(module: ObstacleMLP, path: str | Path) -> Path:
+    """Write an `ObstacleMLP` checkpoint atomically: format, version, speed, hidden sizes,
+    n_agents, extra_obs, objective and the weights."""
+    payload = {
+        "format": OBSTACLE_FORMAT,
+        "version": OBSTACLE_VERSION,
+        "speed": module.speed,
+        "hidden": list(module.hidden),
+        "n_agents": module.n_agents,
+        "extra_obs": module.extra_obs,
+        "objective": module.objective,
+        "state_dict": {k: v.detach().clone() for k, v in module.state_dict().items()},
+    }
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return atomic_torch_save(payload, path)
+
+
+def load_obstacle_policy(path: str | Path) -> ObstacleMLP:
+    """An `ObstacleMLP` (in eval mode) from a file written by `save_obstacle_policy`.
+
+    Errors name the file and the problem in one line (missing, truncated, not a policy, mismatch).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: obstacle policy file not found")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises many kinds on a truncated or foreign file
+        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ValueError(f"{path}: cannot load an obstacle policy: {reason.split('. In PyTorch')[0]}") from None
+    if not isinstance(payload, dict) or payload.get("format") != OBSTACLE_FORMAT:
+        raise ValueError(
+            f"{path}: not an obstacle policy; expected an ObstacleMLP checkpoint written by save_obstacle_policy"
+        )
+    if payload.get("version") != OBSTACLE_VERSION:
+        raise ValueError(f"{path}: obstacle policy version {payload.get('version')!r}; allowed: {OBSTACLE_VERSION}")
+    try:
+        module = ObstacleMLP(
+            payload["speed"], tuple(payload["hidden"]), payload["n_agents"], payload["extra_obs"], payload["objective"]
+        )
+        module.load_state_dict(payload["state_dict"])
+    except (KeyError, TypeError, RuntimeError) as err:
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ValueError(f"{path}: obstacle policy checkpoint does not match ObstacleMLP: {reason}") from None
+    return module.eval()

@@ -361,7 +361,7 @@ def parse_scenario(text: str, source: str = "<memory>") -> Scenario:
         start=start,
         goal=goal,
         obstacles=tuple(obstacles),
-        obstacle_policy=obstacles_table.get("policy", "random_walk"),
+        obstacle_policy=_policy_spec(source, obstacles_table.get("policy", "random_walk")),
         speed=obstacles_table.get("speed", 1),
         max_steps=doc.get("max_steps", 200),
         lidar_range=doc.get("lidar_range", 3),
@@ -374,6 +374,13 @@ def parse_scenario(text: str, source: str = "<memory>") -> Scenario:
     _check_layout(scenario)
     _check_values(scenario)
     return scenario
+
+
+def _policy_spec(source: str, spec: str) -> str:
+    """A policy path in a scenario file is relative to the file's folder (when the file is there)."""
+    from marl_nav.policies.obstacles import resolve_policy_spec
+
+    return resolve_policy_spec(spec, Path(source).parent if source != "<memory>" else None)
 
 
 def _type_name(kind) -> str:
@@ -498,6 +505,18 @@ def _check_layout(s: Scenario) -> None:
         )
 
 
+def _check_policy(s: Scenario, src: str) -> None:
+    """A learned policy or a mixture: it loads, and fits the scenario's speed and obstacle count."""
+    from marl_nav.policies import obstacle_policy
+
+    try:
+        policy = obstacle_policy(s.obstacle_policy)
+        if hasattr(policy, "check"):
+            policy.check(s.speed, s.n_obstacles)
+    except (ValueError, FileNotFoundError) as err:
+        raise ScenarioError(f"{src}: field 'obstacles.policy': {err}") from None
+
+
 def _is_int(value) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
@@ -526,9 +545,7 @@ def _check_values(s: Scenario, where: str | None = None) -> None:
             f"{src}: field 'collision': must be one of {', '.join(map(repr, COLLISION_READINGS))}, got {s.collision!r}"
         )
     if s.obstacle_policy not in OBSTACLE_POLICIES:
-        raise ScenarioError(
-            f"{src}: field 'obstacles.policy': unknown policy {s.obstacle_policy!r}; allowed: {', '.join(sorted(OBSTACLE_POLICIES))}"
-        )
+        _check_policy(s, src)
     if s.generator is not None:
         g = s.generator
         free = int((~s.walls).sum()) - 2

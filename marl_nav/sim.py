@@ -44,7 +44,7 @@ class Sim:
 
     def scripted_submoves(self) -> np.ndarray:
         """(K, k) sub-moves the scenario's obstacle policy picks for the coming step."""
-        return self.obstacle_policy(self.obstacle_obs[None])[0]
+        return self.obstacle_policy(self.obstacle_obs[None], self.state)[0]
 
     def step(self, action: int, submoves: np.ndarray) -> core.StepResult:
         result = core.step(self.params, self.state, np.array([action]), submoves[None])

@@ -3,6 +3,8 @@
 from marl_nav.policies.obstacles import (
     OBSTACLE_POLICIES,
     Chase,
+    LearnedObstacles,
+    Mixture,
     ObstaclePolicy,
     RandomWalk,
     Stationary,
@@ -13,6 +15,8 @@ from marl_nav.policies.planner import Planner, RandomPlanner
 __all__ = [
     "OBSTACLE_POLICIES",
     "Chase",
+    "LearnedObstacles",
+    "Mixture",
     "ObstaclePolicy",
     "Planner",
     "RandomPlanner",

@@ -211,7 +211,7 @@ CASES = [
     (
         "unknown obstacle policy",
         sub(TINY, 'policy = "random_walk"', 'policy = "zigzag"'),
-        ["field 'obstacles.policy'", "unknown policy 'zigzag'", "allowed: chase, random_walk, stationary"],
+        ["field 'obstacles.policy'", "unknown obstacle policy 'zigzag'", "allowed: chase, random_walk, stationary"],
     ),
     (
         "wall_density 1",

@@ -22,6 +22,7 @@ from marl_nav.core.dynamics import StepResult, in_grid, move_obstacles, move_tab
 from marl_nav.core.lidar import cast_lidar
 from marl_nav.core.observe import DIAGONALS, ROBOT_OBS_DIM, observe, obstacle_obs_dim, robot_obs_dim
 from marl_nav.core.rng import obstacle_noise, seed_to_key
+from marl_nav.core.waypoints import WAYPOINT_PERIOD, waypoint_offsets, waypoints
 from marl_nav.core.world import Params, Rewards, State, assign, concat_states, make_state
 
 __all__ = [
@@ -44,6 +45,7 @@ __all__ = [
     "State",
     "StepResult",
     "SubMove",
+    "WAYPOINT_PERIOD",
     "action_deltas",
     "action_names",
     "assign",
@@ -61,4 +63,6 @@ __all__ = [
     "robot_move",
     "seed_to_key",
     "step",
+    "waypoint_offsets",
+    "waypoints",
 ]

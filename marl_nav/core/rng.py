@@ -70,3 +70,19 @@ def obstacle_noise(key: np.ndarray, step: np.ndarray, n_obstacles: int, speed: i
     out = np.empty((len(key), n_obstacles, speed), dtype=np.float32)
     _noise_kernel(key, np.ascontiguousarray(step, dtype=np.int64), n_obstacles, speed, out)
     return out
+
+
+@njit(cache=True)
+def _key_uniform_kernel(keys, salt, out):
+    for i in range(keys.shape[0]):
+        out[i] = np.float64(mix(keys[i] ^ mix(salt)) >> _S40) * 2.0**-24
+
+
+def key_uniform(key: np.ndarray, salt: int) -> np.ndarray:
+    """(B,) float64 uniforms in [0, 1), one per episode key: the top 24 bits of
+    `mix(key ^ mix(salt))` / 2^24. A stream of its own for each salt (e.g. an obstacle mixture's
+    choice of member), unrelated to the obstacle noise."""
+    keys = np.ascontiguousarray(np.atleast_1d(key), dtype=np.uint64)
+    out = np.empty(keys.shape, dtype=np.float64)
+    _key_uniform_kernel(keys, np.uint64(salt), out)
+    return out

@@ -88,7 +88,7 @@ def run_planner_episodes(scenario: Scenario, planner, seeds: Iterable[int], reco
             path, track = [state.robot[0].copy()], [state.obstacles[0].copy()]
         while True:
             robot_obs, obstacle_obs = core.observe(params, state)
-            submoves = drive(obstacle_obs)
+            submoves = drive(obstacle_obs, state)
             start = clock()
             action[0] = planner.act(robot_obs[0], state)
             planning += clock() - start
@@ -128,7 +128,7 @@ def _run_batched(scenario: Scenario, planner, seeds: Iterable[int]) -> Episodes:
     planning = 0.0
     while alive.size:
         robot_obs, obstacle_obs = core.observe(params, state)
-        submoves = drive(obstacle_obs)
+        submoves = drive(obstacle_obs, state)
         start = time.perf_counter()
         actions = np.asarray(planner.act_batch(robot_obs), dtype=np.int64).reshape(-1)
         planning += time.perf_counter() - start

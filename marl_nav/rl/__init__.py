@@ -1,4 +1,4 @@
-"""Robot learning with TorchRL: the native batched env and the policy pieces around it."""
+"""Learning with TorchRL: the native batched envs (the robot's, the obstacles') and the policy pieces around them."""
 
 from marl_nav.rl.env import NavEnv
 from marl_nav.rl.modules import (
@@ -10,9 +10,11 @@ from marl_nav.rl.modules import (
     obstacle_module,
     save_obstacle_policy,
 )
+from marl_nav.rl.obstacle_env import ObstacleEnv
 
 __all__ = [
     "NavEnv",
+    "ObstacleEnv",
     "ObstacleMLP",
     "ObstacleModule",
     "direct_writes",

@@ -32,8 +32,36 @@ def _param(default: Any, help: str) -> Any:
     return field(default=default, metadata={"help": help})
 
 
+class JsonConfig:
+    """A frozen config dataclass saved beside its run as JSON (`to_json`, `from_dict`, `load`)."""
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), indent=2)
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "<dict>"):
+        """A config from a dict as written by `to_json` (unknown keys are an error naming `source`)."""
+        known = {f.name: f for f in fields(cls)}
+        unknown = sorted(set(data) - set(known))
+        if unknown:
+            raise ValueError(f"{source}: unknown config field(s) {', '.join(unknown)}; allowed: {', '.join(known)}")
+        values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+        return cls(**values)
+
+    @classmethod
+    def load(cls, path: str | Path):
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise FileNotFoundError(f"{path}: config file not found") from None
+        except json.JSONDecodeError as err:
+            raise ValueError(f"{path}: not valid JSON ({err.msg}, line {err.lineno})") from None
+        return cls.from_dict(data, str(path))
+
+
 @dataclass(frozen=True)
-class TrainConfig:
+class TrainConfig(JsonConfig):
     """Hyper-parameters of one DQN training run (defaults: the paper protocol)."""
 
     preset: str = _param("paper", "named set of defaults: 'paper' (as written in the paper) or 'improved' (ours)")
@@ -137,30 +165,6 @@ class TrainConfig:
             if not ok:
                 raise ValueError(f"config field {name!r} = {getattr(self, name)!r} is invalid; allowed: {allowed}")
 
-    def to_json(self) -> str:
-        return json.dumps(asdict(self), indent=2)
-
-    @classmethod
-    def from_dict(cls, data: dict, source: str = "<dict>") -> TrainConfig:
-        """A config from a dict as written by `to_json` (unknown keys are an error naming `source`)."""
-        known = {f.name: f for f in fields(cls)}
-        unknown = sorted(set(data) - set(known))
-        if unknown:
-            raise ValueError(f"{source}: unknown config field(s) {', '.join(unknown)}; allowed: {', '.join(known)}")
-        values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
-        return cls(**values)
-
-    @classmethod
-    def load(cls, path: str | Path) -> TrainConfig:
-        path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise FileNotFoundError(f"{path}: config file not found") from None
-        except json.JSONDecodeError as err:
-            raise ValueError(f"{path}: not valid JSON ({err.msg}, line {err.lineno})") from None
-        return cls.from_dict(data, str(path))
-
 
 # The `improved` preset: ours, chosen by the measurements in docs/training.md.
 PRESETS: dict[str, dict[str, Any]] = {
@@ -198,11 +202,24 @@ def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
-def add_config_arguments(parser: argparse.ArgumentParser) -> None:
-    """One flag per `TrainConfig` field; every default is None so that a preset fills the rest."""
-    for f in fields(TrainConfig):
+def add_config_arguments(
+    parser: argparse.ArgumentParser, cls=None, choices: dict | None = None, label: str = "paper"
+) -> None:
+    """One flag per field of `cls` (default `TrainConfig`), its help the field's, ending with
+    "(`label`: default)"; `choices` maps fields to their allowed values. Every default is None,
+    so that a preset (or a resumed run's config) fills the fields not given."""
+    cls = TrainConfig if cls is None else cls
+    if choices is None:
+        choices = {
+            "loss": LOSSES,
+            "target": TARGETS,
+            "eps_schedule": EPS_SCHEDULES,
+            "actions": sorted(ACTION_SETS),
+            "collision": COLLISION_READINGS,
+        }
+    for f in fields(cls):
         default = f.default if f.default is not MISSING else None
-        help_text = f"{f.metadata['help']} (paper: {default!r})"
+        help_text = f"{f.metadata['help']} ({label}: {default!r})"
         if f.name == "preset":
             parser.add_argument(_flag(f.name), choices=list(PRESETS), default=None, help=f.metadata["help"])
         elif isinstance(default, bool):
@@ -213,23 +230,23 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
                 _flag(f.name), type=kind, nargs="+", default=None, metavar=f.name.upper(), help=help_text
             )
         else:
-            choices = {
-                "loss": LOSSES,
-                "target": TARGETS,
-                "eps_schedule": EPS_SCHEDULES,
-                "actions": sorted(ACTION_SETS),
-                "collision": COLLISION_READINGS,
-            }.get(f.name)
-            parser.add_argument(_flag(f.name), type=type(default), choices=choices, default=None, help=help_text)
+            parser.add_argument(
+                _flag(f.name), type=type(default), choices=choices.get(f.name), default=None, help=help_text
+            )
+
+
+def given_fields(args: argparse.Namespace, cls) -> dict[str, Any]:
+    """The fields of config class `cls` the user gave a flag for (lists as tuples), preset aside."""
+    return {
+        f.name: tuple(v) if isinstance(v, list) else v
+        for f in fields(cls)
+        if f.name != "preset" and (v := getattr(args, f.name, None)) is not None
+    }
 
 
 def config_from_args(args: argparse.Namespace, base: TrainConfig | None = None) -> TrainConfig:
     """The preset (or `base`, e.g. a resumed run's config) with the flags the user gave applied."""
-    given = {
-        f.name: tuple(v) if isinstance(v, list) else v
-        for f in fields(TrainConfig)
-        if f.name != "preset" and (v := getattr(args, f.name, None)) is not None
-    }
+    given = given_fields(args, TrainConfig)
     if base is not None:
         return replace(base, **given)
     return preset(args.preset or "paper", **given)

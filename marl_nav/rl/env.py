@@ -206,7 +206,16 @@ class NavEnv(EnvBase):
 
     def _reset(self, tensordict: TensorDictBase | None = None, seed: int | None = None, **kwargs) -> TensorDictBase:
         if kwargs:
-            raise TypeError(f"NavEnv.reset: unexpected arguments {sorted(kwargs)}; allowed: tensordict, seed")
+            raise TypeError(
+                f"{type(self).__name__}.reset: unexpected arguments {sorted(kwargs)}; allowed: tensordict, seed"
+            )
+        self._reset_envs(tensordict, seed)
+        no = np.zeros(self.n_envs, dtype=bool)
+        return self._output(self._live.robot_obs, self._live.obstacle_obs, None, no, no)
+
+    def _reset_envs(self, tensordict: TensorDictBase | None, seed: int | None) -> tuple[np.ndarray, np.ndarray]:
+        """Start new episodes in the envs the "_reset" entries name (all without any); returns
+        their indices and episode seeds."""
         if seed is not None:  # reset(seed=s) is set_seed(s) followed by a reset of every env
             self._set_seed(seed)
             tensordict = None
@@ -231,8 +240,7 @@ class NavEnv(EnvBase):
         self.episode_seed[idx] = seeds
         self.outcome[idx] = core.Outcome.RUNNING
         live.finished[idx] = False
-        no = np.zeros(self.n_envs, dtype=bool)
-        return self._output(live.robot_obs, live.obstacle_obs, None, no, no)
+        return idx, seeds
 
     def _reset_mask(self, tensordict: TensorDictBase | None) -> np.ndarray:
         """(n_envs,) bool: the envs to reset, from the "_reset" entries (all when there are none)."""
@@ -251,9 +259,7 @@ class NavEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         live = self._live
-        if live.finished.any():
-            done = np.flatnonzero(live.finished).tolist()
-            raise RuntimeError(f"NavEnv.step: envs {done[:10]} have finished their episode; reset them first")
+        self._check_running()
         action = tensordict.get((ROBOT, "action"), None)
         if action is None:
             raise KeyError("NavEnv.step: the tensordict has no ('robot', 'action'); the robot's actor must write it")
@@ -266,23 +272,34 @@ class NavEnv(EnvBase):
             raise ValueError(
                 f"NavEnv.step: robot actions must be in 0..{n - 1} ({core.describe_actions(n)}), got {action.tolist()[:10]}"
             )
-        submoves = tensordict.get((OBSTACLE, "action"), None) if self.n_obstacles else None
-        if submoves is None:
-            submoves = self.obstacle_policy(live.obstacle_obs)
-        else:
-            if not self.categorical_actions:
-                submoves = submoves.argmax(-1)
-            submoves = submoves.reshape(self.n_envs, self.n_obstacles, self.speed).cpu().numpy()
-            if submoves.min() < 0 or submoves.max() >= core.N_SUBMOVES:
-                raise ValueError(
-                    "NavEnv.step: obstacle sub-moves must be in 0..4 (right, left, up, down, stay),"
-                    f" got values {np.unique(submoves).tolist()}"
-                )
-        result = core.step(self.params, live.state, action, submoves)
+        result = core.step(self.params, live.state, action, self._submoves(tensordict))
         self.outcome[:] = result.outcome
         np.logical_or(result.terminated, result.truncated, out=live.finished)
         live.robot_obs, live.obstacle_obs = core.observe(self.params, live.state)
         return self._output(live.robot_obs, live.obstacle_obs, result.reward, result.terminated, result.truncated)
+
+    def _check_running(self) -> None:
+        if self._live.finished.any():
+            done = np.flatnonzero(self._live.finished).tolist()
+            raise RuntimeError(
+                f"{type(self).__name__}.step: envs {done[:10]} have finished their episode; reset them first"
+            )
+
+    def _submoves(self, tensordict: TensorDictBase) -> np.ndarray:
+        """(n_envs, K, k) sub-moves: the tensordict's ("obstacle", "action"), else the env's obstacle policy."""
+        live = self._live
+        submoves = tensordict.get((OBSTACLE, "action"), None) if self.n_obstacles else None
+        if submoves is None:
+            return self.obstacle_policy(live.obstacle_obs, live.state)
+        if not self.categorical_actions:
+            submoves = submoves.argmax(-1)
+        submoves = submoves.reshape(self.n_envs, self.n_obstacles, self.speed).cpu().numpy()
+        if submoves.min() < 0 or submoves.max() >= core.N_SUBMOVES:
+            raise ValueError(
+                f"{type(self).__name__}.step: obstacle sub-moves must be in 0..4 (right, left, up, down, stay),"
+                f" got values {np.unique(submoves).tolist()}"
+            )
+        return submoves
 
     def _output(self, robot_obs, obstacle_obs, reward, terminated, truncated) -> TensorDict:
         # Built with TensorDict._new_unsafe from fresh tensors of known shapes: the checks of the

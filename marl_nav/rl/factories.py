@@ -306,3 +306,107 @@ def make_collector(env, policy, cfg: TrainConfig) -> Collector:
         use_buffers=False,
         return_same_td=True,
     )
+
+
+# ---------------------------------------------------------------------------------------------
+# The obstacles' learning (MAPPO, `marl_nav.rl.train_obstacles`): group "obstacle" of ObstacleEnv
+
+OBSTACLE_OBS, OBSTACLE_ACTION = (OBSTACLE, "observation"), (OBSTACLE, "action")
+OBSTACLE_LOGITS, OBSTACLE_NOISE = (OBSTACLE, "logits"), (OBSTACLE, "noise")
+OBSTACLE_LOG_PROB, OBSTACLE_VALUE = (OBSTACLE, "action_log_prob"), (OBSTACLE, "state_value")
+
+
+def make_obstacle_scenario(cfg, name: str | None = None) -> Scenario:
+    """The obstacles' scenario (or `name`) with the run's episode length and speed (if set)."""
+    overrides = {"max_steps": cfg.max_steps} | ({"speed": cfg.speed} if cfg.speed else {})
+    return load_scenario(name or cfg.scenario, **overrides)
+
+
+def make_obstacle_env(cfg, seed: int, num_envs: int | None = None, scenario: Scenario | None = None, robot=None):
+    """`num_envs` (default cfg) environments of `ObstacleEnv`: the frozen robot inside (`robot`,
+    default the config's planner), the config's objective as the obstacles' rewards."""
+    from marl_nav.rl.obstacle_env import ObstacleEnv
+
+    return ObstacleEnv(
+        scenario or make_obstacle_scenario(cfg),
+        batch_size=[num_envs or cfg.num_envs],
+        seed=seed,
+        robot=robot if robot is not None else cfg.robot,
+        objective_=cfg.objective,
+        robot_args=cfg.robot_args if robot is None else None,
+    )
+
+
+def make_obstacle_actor(cfg, env):
+    """The obstacles' stochastic actor: `ObstacleActorNet` (a `MultiAgentMLP`, shared parameters by
+    default) writes the sub-move logits and noise, a `ProbabilisticActor` draws the sub-moves with
+    `SubMoves` and writes their log-probability."""
+    from tensordict.nn import TensorDictModule
+    from torchrl.modules import ProbabilisticActor
+
+    from marl_nav.objectives import objective
+    from marl_nav.rl.modules import ObstacleActorNet, SubMoves
+
+    extra = objective(cfg.objective).extra_obs_dim
+    net = ObstacleActorNet(env.speed, env.n_obstacles, cfg.hidden, cfg.share_params, extra, cfg.objective)
+    module = TensorDictModule(net, in_keys=[OBSTACLE_OBS], out_keys=[OBSTACLE_LOGITS, OBSTACLE_NOISE])
+    return ProbabilisticActor(
+        module,
+        in_keys={"logits": OBSTACLE_LOGITS, "noise": OBSTACLE_NOISE},
+        out_keys=[OBSTACLE_ACTION],
+        spec=env.full_action_spec[OBSTACLE_ACTION],
+        distribution_class=SubMoves,
+        return_log_prob=True,
+        log_prob_key=OBSTACLE_LOG_PROB,
+    )
+
+
+def make_obstacle_critic(cfg, env):
+    """Each obstacle's value, ("obstacle", "state_value") [*B, K, 1], from `CentralCritic`."""
+    from torchrl.modules import ValueOperator
+
+    from marl_nav.rl.modules import CentralCritic
+
+    obs_dim = env.full_observation_spec[OBSTACLE_OBS].shape[-1]
+    central = "observations" if cfg.critic == "central" else "none"
+    net = CentralCritic(obs_dim, env.n_obstacles, cfg.hidden, cfg.share_params, central)
+    return ValueOperator(net, in_keys=[OBSTACLE_OBS], out_keys=[OBSTACLE_VALUE])
+
+
+def make_ppo_loss(cfg, actor, critic):
+    """TorchRL's `ClipPPOLoss` on the obstacle group's nested keys, with GAE advantages."""
+    from torchrl.objectives import ClipPPOLoss, ValueEstimators
+
+    loss = ClipPPOLoss(
+        actor_network=actor,
+        critic_network=critic,
+        clip_epsilon=cfg.clip_epsilon,
+        entropy_coeff=cfg.entropy_coeff,
+        critic_coeff=cfg.critic_coeff,
+        normalize_advantage=True,
+        normalize_advantage_exclude_dims=(-2,),  # each obstacle's advantages standardized on their own
+    )
+    loss.set_keys(
+        reward=(OBSTACLE, "reward"),
+        action=OBSTACLE_ACTION,
+        sample_log_prob=OBSTACLE_LOG_PROB,
+        value=OBSTACLE_VALUE,
+        done=(OBSTACLE, "done"),
+        terminated=(OBSTACLE, "terminated"),
+        advantage=(OBSTACLE, "advantage"),
+        value_target=(OBSTACLE, "value_target"),
+    )
+    loss.make_value_estimator(ValueEstimators.GAE, gamma=cfg.gamma, lmbda=cfg.gae_lambda)
+    return loss
+
+
+def make_rollout_collector(env, policy, cfg, total_frames: int | None = None) -> Collector:
+    """Collects `cfg.batch_frames` env steps per batch ([num_envs, rollout_steps]), `total_frames`
+    (default `cfg.frames`) in all."""
+    return Collector(
+        env,
+        policy,
+        frames_per_batch=cfg.batch_frames,
+        total_frames=total_frames or cfg.frames,
+        auto_register_policy_transforms=False,
+    )

@@ -14,44 +14,28 @@ instantiated without arguments).
 from __future__ import annotations
 
 import importlib
-import os
-import tempfile
 from pathlib import Path
 
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
-from torchrl.modules import MLP
 
-from marl_nav.core import N_SUBMOVES
+from marl_nav.models import ObstacleMLP, sample_submoves, save_obstacle_policy
+from marl_nav.models import load_obstacle_policy as load_module
 from marl_nav.policies import OBSTACLE_POLICIES, ObstaclePolicy, obstacle_policy
+from marl_nav.policies.obstacles import MIX_PREFIX
 
-CHECKPOINT_FORMAT = "marl_nav.obstacle_mlp"
-CHECKPOINT_VERSION = 1
+__all__ = [
+    "ObstacleMLP",
+    "ObstacleModule",
+    "direct_writes",
+    "load_module",
+    "make_policy",
+    "obstacle_module",
+    "save_obstacle_policy",
+]
 
 ObstacleSpec = str | Path | ObstaclePolicy | TensorDictModuleBase | torch.nn.Module
-
-
-class ObstacleMLP(torch.nn.Module):
-    """A learned obstacle behaviour: an MLP from one obstacle's observation (8 + k) to the logits
-    of its k sub-moves (k, 5); `forward` acts greedily (argmax), `logits` is what a learner trains.
-    """
-
-    def __init__(self, speed: int = 1, hidden: tuple[int, ...] = (64, 64)):
-        super().__init__()
-        self.speed, self.hidden = int(speed), tuple(int(h) for h in hidden)
-        self.obs_dim = 8 + self.speed  # core.obstacle_obs_dim: 8 values, then k noise values
-        self.net = MLP(in_features=self.obs_dim, out_features=self.speed * N_SUBMOVES, num_cells=list(self.hidden))
-
-    def logits(self, obs: torch.Tensor) -> torch.Tensor:
-        if obs.shape[-1] != self.obs_dim:
-            raise ValueError(
-                f"ObstacleMLP for speed {self.speed} reads observations of {self.obs_dim} values, got {obs.shape[-1]}"
-            )
-        return self.net(obs).unflatten(-1, (self.speed, N_SUBMOVES))
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.logits(obs).argmax(-1)
 
 
 class ObstacleModule(TensorDictModuleBase):
@@ -65,6 +49,12 @@ class ObstacleModule(TensorDictModuleBase):
 
     def __init__(self, behaviour: ObstaclePolicy | torch.nn.Module, group: str = "obstacle"):
         super().__init__()
+        if getattr(behaviour, "needs_state", False):
+            raise ValueError(
+                f"obstacle policy {behaviour.name!r} reads the core state (a mixture's episode key, a learned"
+                " policy's waypoint), which a tensordict does not hold; let the env drive the obstacles:"
+                " NavEnv(..., obstacle_policy=...) and no obstacle module in the policy"
+            )
         if isinstance(behaviour, torch.nn.Module):
             self.net = behaviour  # registered: its parameters follow .to() and state_dict()
             self.policy = None
@@ -128,7 +118,7 @@ def obstacle_module(policy: ObstacleSpec = "random_walk", group: str = "obstacle
         return policy
     if isinstance(policy, (ObstaclePolicy, torch.nn.Module)):
         return ObstacleModule(policy, group)
-    if isinstance(policy, str) and policy in OBSTACLE_POLICIES:
+    if isinstance(policy, str) and (policy in OBSTACLE_POLICIES or policy.startswith(MIX_PREFIX)):
         return ObstacleModule(obstacle_policy(policy), group)
     if isinstance(policy, str) and ":" in policy and not Path(policy).exists():
         return obstacle_module(_import(policy), group)
@@ -139,27 +129,6 @@ def obstacle_module(policy: ObstacleSpec = "random_walk", group: str = "obstacle
             ", the path of a saved ObstacleMLP (.pt) or an import reference 'package.module:attr'"
         )
     return ObstacleModule(load_module(path), group)
-
-
-def save_obstacle_policy(module: ObstacleMLP, path: str | Path) -> None:
-    """Write an `ObstacleMLP` checkpoint atomically (a temp file in the same directory, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    payload = {
-        "format": CHECKPOINT_FORMAT,
-        "version": CHECKPOINT_VERSION,
-        "speed": module.speed,
-        "hidden": list(module.hidden),
-        "state_dict": module.state_dict(),
-    }
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(payload, f)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _import(reference: str):
@@ -178,34 +147,6 @@ def _import(reference: str):
     return target
 
 
-def load_module(path: str | Path) -> ObstacleMLP:
-    """A learned obstacle policy from an `ObstacleMLP` checkpoint (see `save_obstacle_policy`).
-
-    Errors name the file and the problem in one line (missing, truncated, not a policy, mismatch).
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: obstacle policy file not found")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises many kinds on a truncated or foreign file
-        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
-        raise ValueError(f"{path}: cannot load an obstacle policy: {reason}") from None
-    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(
-            f"{path}: not an obstacle policy; expected an ObstacleMLP checkpoint written by save_obstacle_policy"
-        )
-    if payload.get("version") != CHECKPOINT_VERSION:
-        raise ValueError(f"{path}: obstacle policy version {payload.get('version')!r}; allowed: {CHECKPOINT_VERSION}")
-    try:
-        module = ObstacleMLP(payload["speed"], tuple(payload["hidden"]))
-        module.load_state_dict(payload["state_dict"])
-    except (KeyError, TypeError, RuntimeError) as err:
-        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
-        raise ValueError(f"{path}: obstacle policy checkpoint does not match ObstacleMLP: {reason}") from None
-    return module.eval()
-
-
 def make_policy(
     robot_actor: TensorDictModuleBase,
     obstacle: ObstacleSpec | None = "random_walk",
@@ -218,3 +159,97 @@ def make_policy(
     if obstacle is None:
         return TensorDictSequential(robot_actor)
     return TensorDictSequential(robot_actor, obstacle_module(obstacle))
+
+
+# ---------------------------------------------------------------------------------------------
+# Learning obstacle policies (MAPPO, `marl_nav.rl.train_obstacles`)
+
+
+class SubMoves(torch.distributions.Independent):
+    """The distribution of one obstacle's k sub-moves: k independent categoricals over the 5 moves
+    (logits (..., k, 5)), one event per obstacle (`log_prob` and `entropy` sum over the k).
+
+    `sample()` draws by inverse CDF with the observation's noise values (..., k)
+    (`marl_nav.models.sample_submoves`), as the saved `ObstacleMLP` acts: the episode seed fixes
+    every draw, in training and wherever the policy runs later. `deterministic_sample` is the same
+    draw (the noise is the policy's randomness; there is no separate greedy mode).
+    """
+
+    def __init__(self, logits: torch.Tensor, noise: torch.Tensor, validate_args=None):
+        super().__init__(torch.distributions.Categorical(logits=logits), 1, validate_args=validate_args)
+        self.noise = noise
+
+    def sample(self, sample_shape=torch.Size()):  # noqa: B008 - torch's own signature
+        if sample_shape != torch.Size():
+            raise ValueError("SubMoves draws one sample per noise value; sample_shape must be empty")
+        with torch.no_grad():
+            return sample_submoves(self.base_dist.logits, self.noise)
+
+    @property
+    def deterministic_sample(self) -> torch.Tensor:
+        return self.sample()
+
+
+class ObstacleActorNet(torch.nn.Module):
+    """The obstacles' actor network: (..., K, 8 + k + e) observations -> sub-move logits
+    (..., K, k, 5) and the noise values (..., K, k) the draw uses.
+
+    A `MultiAgentMLP` over each obstacle's features (its observation without the noise), with
+    shared parameters (one MLP for all K, the default) or independent ones (`share_params=False`).
+    `to_obstacle_mlp` copies it into the `ObstacleMLP` that is saved and plugs in elsewhere.
+    """
+
+    def __init__(self, speed: int, n_agents: int, hidden, share_params: bool = True, extra_obs: int = 0, objective=""):
+        super().__init__()
+        from torchrl.modules import MultiAgentMLP
+
+        self.template = ObstacleMLP(speed, hidden, None if share_params else n_agents, extra_obs, objective)
+        n_in = self.template.obs_dim - speed
+        self.share_params, self.n_agents = share_params, n_agents
+        self.mlp = MultiAgentMLP(
+            n_in, speed * 5, n_agents, centralized=False, share_params=share_params, num_cells=list(hidden),
+            activation_class=torch.nn.Tanh,
+        )  # fmt: skip
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        t = self.template
+        t._check(obs)
+        return self.mlp(t.features(obs)).unflatten(-1, (t.speed, 5)), t.noise(obs)
+
+    def to_obstacle_mlp(self) -> ObstacleMLP:
+        """The deployable copy: an `ObstacleMLP` with these weights (its logits equal this net's)."""
+        state = {k: v.detach().clone() for k, v in self.mlp.state_dict().items()}
+        if self.share_params:  # one MLP: the plain MLP's parameter names
+            state = {k.removeprefix("params."): v for k, v in state.items()}
+        module = ObstacleMLP(
+            self.template.speed, self.template.hidden, self.template.n_agents, self.template.extra_obs,
+            self.template.objective,
+        )  # fmt: skip
+        module.net.load_state_dict(state)
+        return module.eval()
+
+
+class CentralCritic(torch.nn.Module):
+    """Each obstacle's value from its own observation and a centralized input (MAPPO's
+    agent-specific global state): (..., K, d) observations [+ (..., S) global state] -> (..., K, 1).
+
+    `central="observations"`: every obstacle's observation, concatenated, joins each obstacle's own;
+    `central="none"`: its own observation only (independent critics: IPPO).
+    """
+
+    def __init__(self, obs_dim: int, n_agents: int, hidden, share_params: bool = True, central: str = "observations"):
+        super().__init__()
+        from torchrl.modules import MultiAgentMLP
+
+        self.central, self.n_agents = central, n_agents
+        n_in = obs_dim + (obs_dim * n_agents if central == "observations" else 0)
+        self.mlp = MultiAgentMLP(
+            n_in, 1, n_agents, centralized=False, share_params=share_params, num_cells=list(hidden),
+            activation_class=torch.nn.Tanh,
+        )  # fmt: skip
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if self.central == "observations":
+            everyone = obs.flatten(-2).unsqueeze(-2).expand(*obs.shape[:-1], -1)
+            obs = torch.cat([obs, everyone], -1)
+        return self.mlp(obs)

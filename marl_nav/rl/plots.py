@@ -113,3 +113,31 @@ def compare_runs(runs: dict[str, str | Path], out: str | Path, x: str = "env_ste
     path = save_figure(fig, out)
     plt.close(fig)
     return path
+
+
+def obstacle_training_figure(rows: Sequence[dict], path: str | Path) -> Path:
+    """An obstacle-training run's curve: the frozen robot's success and dynamic-collision rates
+    and the obstacles' mean episode return, moving averages over episodes (rows as in its log.csv)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from marl_nav.plotting import save_figure
+
+    steps = np.array([r["env_steps"] for r in rows], dtype=float)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
+    for key, color in (("success", "tab:green"), ("dynamic_collision", "tab:red"), ("timeout", "tab:gray")):
+        a.plot(steps, moving_average([r[key] for r in rows]), color=color, label=f"robot {key.replace('_', ' ')}")
+    a.set(
+        title=f"the frozen robot ({WINDOW}-episode moving average)", xlabel="env steps", ylabel="rate", ylim=(0, 1.02)
+    )
+    a.grid(alpha=0.3)
+    a.legend(fontsize=8)
+    b.plot(steps, moving_average([r["return"] for r in rows]), color="tab:blue")
+    b.set(title="the obstacles' mean episode return", xlabel="env steps", ylabel="return")
+    b.grid(alpha=0.3)
+    fig.tight_layout()
+    out = save_figure(fig, path)
+    plt.close(fig)
+    return out

@@ -331,7 +331,7 @@ def test_obstacle_module_errors(tmp_path):
     torch.save(payload, tmp_path / "mismatch.pt")
     with pytest.raises(ValueError, match="mismatch.pt: obstacle policy checkpoint does not match ObstacleMLP"):
         load_module(tmp_path / "mismatch.pt")
-    with pytest.raises(ValueError, match="ObstacleMLP for speed 2 reads observations of 10 values, got 9"):
+    with pytest.raises(ValueError, match=r"ObstacleMLP for speed 2 reads observations of 10 values \(8 \+ k\), got 9"):
         ObstacleMLP(speed=2)(torch.zeros(1, 3, 9))
 
 

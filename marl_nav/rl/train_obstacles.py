@@ -1,0 +1,262 @@
+"""MAPPO training of the obstacles against a frozen robot, one flat loop over TorchRL parts.
+
+The K obstacles of a scenario learn as one TorchRL group ("obstacle") of `ObstacleEnv`, where the
+robot under test acts by itself; the parts come from `marl_nav.rl.factories`. Per collected batch
+(`rollout_steps` steps of `num_envs` envs):
+
+1. the obstacles' actor acts: a `MultiAgentMLP` (shared parameters by default) gives each obstacle
+   the logits of its k sub-moves, drawn with the episode's noise (`SubMoves`); the frozen robot
+   acts inside the env; the env steps under the core's rules and pays the objective's rewards;
+2. GAE: the critic values every obstacle (its own observation and every obstacle's: MAPPO's
+   centralized critic; `--critic local`: its own only), giving advantages and value targets;
+3. `epochs` passes of shuffled minibatches through `ClipPPOLoss` (clipped surrogate
+   + critic_coeff * value loss - entropy_coeff * entropy), gradient clipping, Adam;
+4. every finished episode is logged (the robot's outcome, the obstacles' mean return), every
+   batch's losses too; checkpoints every `checkpoint_every` batches and at the end.
+
+Outputs in the run directory: config.json, log.csv (one row per episode), batches.csv (one row
+per batch), checkpoint.pt (full training state, for `--resume`), obstacles.pt (the learned
+policy, an `ObstacleMLP`: what `--obstacle-policy` and a scenario's `obstacles.policy` load),
+training.png and summary.json (with the robot's success against the learned and the scenario's
+walkers on the test seeds).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from marl_nav import core
+from marl_nav.files import atomic_write_bytes
+from marl_nav.models import atomic_torch_save, save_obstacle_policy, torch_load
+from marl_nav.rl import checkpoint as ckpt
+from marl_nav.rl import factories as F
+from marl_nav.rl.obstacle_config import ObstacleConfig
+from marl_nav.rl.train import EpisodeLog, seed_everything
+
+POLICY, CHECKPOINT = "obstacles.pt", "checkpoint.pt"
+CHECKPOINT_FORMAT, CHECKPOINT_VERSION = "marl-nav/obstacle-checkpoint", 1
+LOG_COLUMNS = ["episode", "return", "steps", "success", "collision", "dynamic_collision", "timeout", "env_steps"]
+BATCH_COLUMNS = [
+    "batch", "env_steps", "episodes", "success", "dynamic_collision", "reward",
+    "loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction",
+]  # fmt: skip
+LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
+LOGGED_TERMS = (*LOSS_TERMS, "entropy", "kl_approx", "clip_fraction")
+# Fields a resumed run may change; any other difference makes the checkpoint a mismatch.
+RESUMABLE_CHANGES = {"frames", "checkpoint_every", "eval_episodes", "threads"}
+
+
+def train_obstacles(cfg: ObstacleConfig, out: str | Path, resume: bool = False, progress: bool = True) -> dict:
+    """Train the obstacles per `cfg` into `out` (with `resume`, continue the run saved there).
+
+    Returns the summary also written to summary.json.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    seed_everything(cfg.seed, cfg.threads)
+
+    # --- the parts -------------------------------------------------------------------------
+    env = F.make_obstacle_env(cfg, seed=cfg.seed)
+    actor = F.make_obstacle_actor(cfg, env)
+    net = actor.module[0].module  # the ObstacleActorNet: saved as obstacles.pt
+    critic = F.make_obstacle_critic(cfg, env)
+    loss_fn = F.make_ppo_loss(cfg, actor, critic)
+    optimizer = torch.optim.Adam(loss_fn.parameters(), lr=cfg.lr)
+    log = EpisodeLog(out / "log.csv", columns=LOG_COLUMNS)
+    batches_log = EpisodeLog(out / "batches.csv", columns=BATCH_COLUMNS)
+    counters = {"batch": 0, "env_steps": 0, "episode": 0, "env_episodes": [0] * env.n_envs}
+    wall_before = 0.0
+
+    if resume:
+        state = load_checkpoint(out / CHECKPOINT, cfg)
+        loss_fn.load_state_dict(state["loss_module"])
+        optimizer.load_state_dict(state["optimizer"])
+        counters.update(state["counters"])
+        wall_before = state["wall_seconds"]
+        ckpt.fast_forward_env(env, counters["env_episodes"])  # episodes in progress restart from their start
+        log.rows = EpisodeLog.read(out / "log.csv")[: counters["episode"]]
+        batches_log.rows = EpisodeLog.read(out / "batches.csv")[: counters["batch"]]
+    else:
+        atomic_write_bytes(out / "config.json", cfg.to_json().encode())
+    remaining = cfg.frames - counters["env_steps"]
+    collector = F.make_rollout_collector(env, actor, cfg, total_frames=max(remaining, cfg.batch_frames))
+    if resume:
+        ckpt.restore_rng(state)
+
+    start = time.perf_counter()
+
+    def elapsed() -> float:
+        return wall_before + time.perf_counter() - start
+
+    def save_checkpoint() -> None:
+        log.flush()
+        batches_log.flush()
+        save_obstacle_policy(net.to_obstacle_mlp(), out / POLICY)
+        np_state = np.random.get_state()
+        atomic_torch_save(
+            {
+                "format": CHECKPOINT_FORMAT,
+                "version": CHECKPOINT_VERSION,
+                "config": cfg.to_json(),
+                "counters": dict(counters),
+                "wall_seconds": elapsed(),
+                "loss_module": loss_fn.state_dict(),
+                "optimizer": optimizer.state_dict(),
+                "rng": {
+                    "torch": torch.get_rng_state(),
+                    "numpy": [np_state[0], torch.from_numpy(np_state[1].astype(np.int64)), *np_state[2:]],
+                },
+            },
+            out / CHECKPOINT,
+        )
+
+    # per-env accumulators of the running episode
+    n_envs = env.n_envs
+    ep_return = np.zeros(n_envs)
+    ep_steps = np.zeros(n_envs, dtype=np.int64)
+    recent: list[int] = [row["success"] for row in log.rows[-200:]]
+    bar = tqdm(total=cfg.frames, initial=counters["env_steps"], disable=not progress, unit="step", dynamic_ncols=True)
+    for data in collector if remaining > 0 else []:
+        # data: [n_envs, rollout_steps]; the obstacle group's entries [n_envs, T, K, ...]
+        counters["env_steps"] += data.numel()
+
+        # --- advantages: GAE over each env's T steps, per obstacle ----------------------------
+        with torch.no_grad():
+            loss_fn.value_estimator(
+                data, params=loss_fn.critic_network_params, target_params=loss_fn.target_critic_network_params
+            )
+        flat = data.reshape(-1)
+
+        # --- PPO: epochs of shuffled minibatches ---------------------------------------------
+        stats = []
+        for _ in range(cfg.epochs):
+            for index in torch.randperm(len(flat)).split(cfg.minibatch_size):
+                terms = loss_fn(flat[index])
+                total = sum(terms[key] for key in LOSS_TERMS)
+                optimizer.zero_grad(set_to_none=True)
+                total.backward()
+                torch.nn.utils.clip_grad_norm_(loss_fn.parameters(), cfg.max_grad_norm)
+                optimizer.step()
+                stats.append(terms.select(*LOGGED_TERMS).detach())
+        collector.update_policy_weights_()
+        counters["batch"] += 1
+
+        # --- bookkeeping of finished episodes ------------------------------------------------
+        nxt = data["next", "obstacle"]
+        rewards = nxt["reward"].mean((-2, -1)).numpy()  # [n_envs, T]: the obstacles' mean reward
+        dones = data["next", "done"].squeeze(-1).numpy()
+        outcomes = nxt["info", "outcome"][..., 0].numpy().astype(np.int64)
+        ended = []
+        for t in range(dones.shape[1]):
+            ep_return += rewards[:, t]
+            ep_steps += 1
+            for i in np.flatnonzero(dones[:, t]):
+                outcome = outcomes[i, t]
+                success = int(outcome == core.Outcome.SUCCESS)
+                log.add(
+                    episode=counters["episode"],
+                    **{"return": round(float(ep_return[i]), 4)},
+                    steps=int(ep_steps[i]),
+                    success=success,
+                    collision=int(outcome in core.COLLISIONS),
+                    dynamic_collision=int(outcome == core.Outcome.COLLISION_DYNAMIC),
+                    timeout=int(outcome == core.Outcome.TIMEOUT),
+                    env_steps=counters["env_steps"] - n_envs * (dones.shape[1] - 1 - t),
+                )
+                ended.append(log.rows[-1])
+                counters["episode"] += 1
+                counters["env_episodes"][i] += 1
+                ep_return[i], ep_steps[i] = 0.0, 0
+        recent = (recent + [row["success"] for row in ended])[-200:]
+        mean = {key: float(torch.stack([s[key] for s in stats]).mean()) for key in LOGGED_TERMS}
+        batches_log.add(
+            batch=counters["batch"],
+            env_steps=counters["env_steps"],
+            episodes=len(ended),
+            success=round(float(np.mean([r["success"] for r in ended])), 4) if ended else "",
+            dynamic_collision=round(float(np.mean([r["dynamic_collision"] for r in ended])), 4) if ended else "",
+            reward=round(float(rewards.mean()), 5),
+            **{key: round(value, 5) for key, value in mean.items()},
+        )
+        bar.update(data.numel())
+        bar.set_postfix(
+            robot_success=f"{np.mean(recent):.2f}" if recent else "-",
+            reward=f"{rewards.mean():+.3f}",
+            steps_s=f"{(counters['env_steps'] - (cfg.frames - remaining)) / max(time.perf_counter() - start, 1e-9):.0f}",
+            refresh=False,
+        )
+        last = counters["env_steps"] >= cfg.frames
+        if counters["batch"] % cfg.checkpoint_every == 0 or last:
+            save_checkpoint()
+        if last:
+            break
+    bar.close()
+    collector.shutdown()
+    if remaining <= 0 and not (out / POLICY).is_file():
+        save_checkpoint()
+    wall = elapsed()
+
+    # --- the end: the curve and the robot against the learned and the scenario's walkers -------
+    from marl_nav.rl import plots
+
+    log.flush()
+    plots.obstacle_training_figure(log.rows, out / "training.png")
+    evaluation = evaluate_against(cfg, out / POLICY) if cfg.eval_episodes else {}
+    summary = {
+        "episodes": counters["episode"],
+        "env_steps": counters["env_steps"],
+        "batches": counters["batch"],
+        "wall_seconds": round(wall, 2),
+        "robot_success_last_200": float(np.mean([r["success"] for r in log.rows[-200:]])) if log.rows else None,
+        "evaluation": evaluation,
+    }
+    atomic_write_bytes(out / "summary.json", json.dumps(summary, indent=2).encode())
+    return summary
+
+
+def evaluate_against(cfg: ObstacleConfig, policy: str | Path, robot=None) -> dict:
+    """The frozen robot's success on `cfg.eval_episodes` test seeds, with the learned walkers and
+    with the scenario's own (its outcome rates, per walker kind)."""
+    from marl_nav.evaluation import eval_seeds, run_episodes
+    from marl_nav.policies.registry import make_planner
+
+    seeds = eval_seeds(cfg.eval_episodes)
+    scenario = F.make_obstacle_scenario(cfg)
+    result = {}
+    for label, walkers in (("learned", str(policy)), (scenario.obstacle_policy, scenario.obstacle_policy)):
+        planner = robot if robot is not None else make_planner(cfg.robot, **cfg.robot_args)
+        episodes = run_episodes(scenario.with_overrides(obstacle_policy=walkers), planner, seeds)
+        result[label] = {
+            "episodes": len(seeds),
+            "success": float(np.mean(episodes.outcome == core.Outcome.SUCCESS)),
+            "dynamic_collision": float(np.mean(episodes.outcome == core.Outcome.COLLISION_DYNAMIC)),
+            "timeout": float(np.mean(episodes.outcome == core.Outcome.TIMEOUT)),
+        }
+    return result
+
+
+def load_checkpoint(path: Path, cfg: ObstacleConfig) -> dict:
+    """Read a checkpoint.pt and check it against the config of the run resuming it."""
+    from marl_nav.models import CheckpointError
+
+    state = torch_load(path, "checkpoint")
+    if state.get("format") != CHECKPOINT_FORMAT or state.get("version") != CHECKPOINT_VERSION:
+        raise CheckpointError(
+            f"{path}: not an obstacle-training checkpoint (format {state.get('format')!r}, version"
+            f" {state.get('version')!r}; allowed: {CHECKPOINT_FORMAT!r}, {CHECKPOINT_VERSION})"
+        )
+    saved = ObstacleConfig.from_dict(json.loads(state["config"]), str(path))
+    diffs = [
+        f"{name}={getattr(saved, name)!r} (now {getattr(cfg, name)!r})"
+        for name in saved.__dataclass_fields__
+        if name not in RESUMABLE_CHANGES and getattr(saved, name) != getattr(cfg, name)
+    ]
+    if diffs:
+        raise CheckpointError(f"{path}: written with a different config: {', '.join(diffs)}")
+    return state
