@@ -26,8 +26,9 @@ from torchrl.modules import MLP, EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
 from marl_nav.models import q_network
+from marl_nav.policies import obstacle_policy
 from marl_nav.rl.config import TrainConfig
-from marl_nav.rl.modules import direct_writes, obstacle_module
+from marl_nav.rl.modules import direct_writes, is_import_reference, obstacle_module
 from marl_nav.scenario import Scenario, load_scenario
 
 ROBOT, OBSTACLE = "robot", "obstacle"
@@ -57,9 +58,12 @@ def robot_transitions(data):
 
 def make_scenario(cfg: TrainConfig, name: str | None = None) -> Scenario:
     """The training scenario (or `name`) with the config's episode length and world options
-    (action set, collision reading, diagonal sensing if set)."""
+    (action set, collision reading, diagonal sensing if set); the training scenario's walkers are
+    the config's `obstacle_policy` when it names one (its validation episodes then meet them too)."""
     overrides = {"max_steps": cfg.max_steps, "actions": cfg.actions, "collision": cfg.collision}
     overrides |= {"diagonals": True} if cfg.diagonals else {}
+    if name is None and cfg.obstacle_policy and not is_import_reference(cfg.obstacle_policy):
+        overrides["obstacle_policy"] = cfg.obstacle_policy
     return load_scenario(name or cfg.scenario, **overrides)
 
 
@@ -109,10 +113,15 @@ def make_exploration(cfg: TrainConfig, env) -> EGreedyModule:
 def make_obstacle_module(scenario: Scenario, policy: str = ""):
     """The obstacles' behaviour as a module reading ("obstacle", "observation"): `policy` (a
     registered name, a saved ObstacleMLP path or an import reference, see
-    `marl_nav.rl.modules.obstacle_module`), default the scenario's; None without obstacles."""
+    `marl_nav.rl.modules.obstacle_module`), default the scenario's. None without obstacles, and
+    None for a behaviour that needs the core state (a `mix:` of policies, a learned policy that
+    observes its waypoint): NavEnv then drives the obstacles with the scenario's policy."""
     if scenario.n_obstacles == 0:
         return None
-    return obstacle_module(policy or scenario.obstacle_policy, OBSTACLE)
+    spec = policy or scenario.obstacle_policy
+    if not is_import_reference(spec) and obstacle_policy(spec).needs_state:
+        return None
+    return obstacle_module(spec, OBSTACLE)
 
 
 def make_policy(actor: QValueActor, exploration: EGreedyModule, obstacles=None) -> TensorDictSequential:

@@ -120,7 +120,7 @@ def obstacle_module(policy: ObstacleSpec = "random_walk", group: str = "obstacle
         return ObstacleModule(policy, group)
     if isinstance(policy, str) and (policy in OBSTACLE_POLICIES or policy.startswith(MIX_PREFIX)):
         return ObstacleModule(obstacle_policy(policy), group)
-    if isinstance(policy, str) and ":" in policy and not Path(policy).exists():
+    if isinstance(policy, str) and is_import_reference(policy):
         return obstacle_module(_import(policy), group)
     path = Path(policy)
     if not path.suffix and not path.exists():
@@ -129,6 +129,11 @@ def obstacle_module(policy: ObstacleSpec = "random_walk", group: str = "obstacle
             ", the path of a saved ObstacleMLP (.pt) or an import reference 'package.module:attr'"
         )
     return ObstacleModule(load_module(path), group)
+
+
+def is_import_reference(spec) -> bool:
+    """`spec` is a "package.module:attr" reference (not a name, a `mix:` or an existing path)."""
+    return isinstance(spec, str) and ":" in spec and not spec.startswith(MIX_PREFIX) and not Path(spec).exists()
 
 
 def _import(reference: str):

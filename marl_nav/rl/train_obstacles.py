@@ -220,25 +220,28 @@ def train_obstacles(cfg: ObstacleConfig, out: str | Path, resume: bool = False, 
     return summary
 
 
-def evaluate_against(cfg: ObstacleConfig, policy: str | Path, robot=None) -> dict:
-    """The frozen robot's success on `cfg.eval_episodes` test seeds, with the learned walkers and
-    with the scenario's own (its outcome rates, per walker kind)."""
+def evaluate_walkers(cfg: ObstacleConfig, walkers: str, planner) -> dict:
+    """`planner`'s outcome rates on `cfg.eval_episodes` test seeds of the obstacles' scenario
+    (`F.make_obstacle_scenario`) with `walkers` (an obstacle policy spec) driving the obstacles."""
     from marl_nav.evaluation import eval_seeds, run_episodes
+
+    scenario = F.make_obstacle_scenario(cfg).with_overrides(obstacle_policy=walkers)
+    episodes = run_episodes(scenario, planner, eval_seeds(cfg.eval_episodes))
+    return {
+        "episodes": cfg.eval_episodes,
+        "success": float(np.mean(episodes.outcome == core.Outcome.SUCCESS)),
+        "dynamic_collision": float(np.mean(episodes.outcome == core.Outcome.COLLISION_DYNAMIC)),
+        "timeout": float(np.mean(episodes.outcome == core.Outcome.TIMEOUT)),
+    }
+
+
+def evaluate_against(cfg: ObstacleConfig, policy: str | Path) -> dict:
+    """The frozen robot on the test seeds, against the learned walkers and the scenario's own."""
     from marl_nav.policies.registry import make_planner
 
-    seeds = eval_seeds(cfg.eval_episodes)
-    scenario = F.make_obstacle_scenario(cfg)
-    result = {}
-    for label, walkers in (("learned", str(policy)), (scenario.obstacle_policy, scenario.obstacle_policy)):
-        planner = robot if robot is not None else make_planner(cfg.robot, **cfg.robot_args)
-        episodes = run_episodes(scenario.with_overrides(obstacle_policy=walkers), planner, seeds)
-        result[label] = {
-            "episodes": len(seeds),
-            "success": float(np.mean(episodes.outcome == core.Outcome.SUCCESS)),
-            "dynamic_collision": float(np.mean(episodes.outcome == core.Outcome.COLLISION_DYNAMIC)),
-            "timeout": float(np.mean(episodes.outcome == core.Outcome.TIMEOUT)),
-        }
-    return result
+    planner = make_planner(cfg.robot, **cfg.robot_args)
+    own = F.make_obstacle_scenario(cfg).obstacle_policy
+    return {"learned": evaluate_walkers(cfg, str(policy), planner), own: evaluate_walkers(cfg, own, planner)}
 
 
 def load_checkpoint(path: Path, cfg: ObstacleConfig) -> dict:
@@ -260,3 +263,83 @@ def load_checkpoint(path: Path, cfg: ObstacleConfig) -> dict:
     if diffs:
         raise CheckpointError(f"{path}: written with a different config: {', '.join(diffs)}")
     return state
+
+
+# The robot planner that loads the run folder of each robot preset a round may train with.
+ROUND_PLANNERS = {"paper": "dqn", "improved": "dqn"}
+ROUNDS_FILE = "rounds.json"
+
+
+def alternate(cfg: ObstacleConfig, out: str | Path, progress: bool = True) -> list[dict]:
+    """`cfg.rounds` alternating rounds; round r (folder `out/round-r`) has two runs:
+
+    1. `obstacles/`: the obstacles train (`train_obstacles`) against the current robot: `cfg.robot`
+       in round 1, the robot retrained in round r - 1 after that;
+    2. `robot/`: the robot trains (`marl-nav train --preset cfg.robot_preset`, `cfg.robot_episodes`
+       episodes, on `cfg.scenario`) against a mix of walkers: each episode draws, uniformly, one of
+       `cfg.robot_mix` and the policies learned in rounds 1..r (`mix:` obstacle policies).
+
+    Every round's checkpoints are kept. After each round the new robot is evaluated on the test
+    seeds against every learned policy so far and against `cfg.robot_mix`'s first member; all of
+    it goes to `out/rounds.json`. A round whose runs already finished (summary.json) is skipped,
+    so a killed alternation continues where it stopped.
+    """
+    from dataclasses import replace
+
+    from marl_nav.policies.registry import make_planner
+    from marl_nav.rl.config import preset
+    from marl_nav.rl.train import train
+
+    if cfg.robot_preset not in ROUND_PLANNERS:
+        raise ValueError(f"config field 'robot_preset' = {cfg.robot_preset!r}; allowed: {', '.join(ROUND_PLANNERS)}")
+    from marl_nav.scenario import load_scenario
+
+    scenario = load_scenario(cfg.scenario)
+    if cfg.speed and cfg.speed != scenario.speed:
+        raise ValueError(
+            f"--rounds: the robot trains at the scenario's own speed {scenario.speed}; give a scenario of speed {cfg.speed}"
+        )
+    out = Path(out)
+    robot, robot_args = cfg.robot, cfg.robot_args
+    learned: list[str] = []
+    rounds: list[dict] = []
+    mix_base = [m.strip() for m in cfg.robot_mix.split(",") if m.strip()]
+    for r in range(1, cfg.rounds + 1):
+        folder = out / f"round-{r}"
+        round_cfg = replace(
+            cfg, robot=robot, robot_checkpoint=robot_args.get("checkpoint", ""), rounds=1, seed=cfg.seed + r - 1
+        )
+        if (folder / "obstacles" / "summary.json").is_file():
+            obstacles = json.loads((folder / "obstacles" / "summary.json").read_text())
+        else:
+            resume = (folder / "obstacles" / CHECKPOINT).is_file()
+            obstacles = train_obstacles(round_cfg, folder / "obstacles", resume=resume, progress=progress)
+        learned.append(str(folder / "obstacles" / POLICY))
+        robot_cfg = preset(
+            cfg.robot_preset,
+            scenario=cfg.scenario,
+            obstacle_policy="mix:" + ",".join([*mix_base, *learned]),
+            episodes=cfg.robot_episodes,
+            max_steps=cfg.max_steps,
+            seed=cfg.seed + r - 1,
+            eval_scenarios=(cfg.scenario,),
+        )
+        if not (folder / "robot" / "summary.json").is_file():
+            resume = (folder / "robot" / ckpt.CHECKPOINT).is_file()
+            train(robot_cfg, folder / "robot", resume=resume, progress=progress)
+        robot, robot_args = ROUND_PLANNERS[cfg.robot_preset], {"checkpoint": str(folder / "robot")}
+        evaluation = {}
+        if cfg.eval_episodes:
+            planner = make_planner(robot, **robot_args)
+            for label, walkers in [(mix_base[0], mix_base[0]), *((f"round-{i + 1}", p) for i, p in enumerate(learned))]:
+                evaluation[label] = evaluate_walkers(cfg, walkers, planner)
+        rounds.append(
+            {
+                "round": r,
+                "obstacles": obstacles,
+                "robot": str(folder / "robot"),
+                "robot_against": evaluation,
+            }
+        )
+        atomic_write_bytes(out / ROUNDS_FILE, json.dumps(rounds, indent=2).encode())
+    return rounds
