@@ -26,6 +26,8 @@ class Sim:
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode {render_mode!r} is not supported; allowed: None, {', '.join(RENDER_MODES)}")
         self.render_mode = render_mode
+        if isinstance(obstacle_policy_, (str, Path)):  # a spec is a scenario field: loaded and checked with it
+            overrides["obstacle_policy"], obstacle_policy_ = str(obstacle_policy_), None
         self.scenario = load_scenario(scenario, **overrides)
         self.params = self.scenario.params()
         self.obstacle_policy = obstacle_policy(obstacle_policy_ or self.scenario.obstacle_policy)

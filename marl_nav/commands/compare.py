@@ -83,14 +83,21 @@ def add_eval_arguments(p: argparse.ArgumentParser, default_out: str) -> None:
         default=None,
         help="worker processes (default: one per core, at most 2, for 4000+ episodes; 1: in-process)",
     )
+    from marl_nav.commands.simulate import add_obstacle_policy_argument
+
+    add_obstacle_policy_argument(p)
     p.add_argument("--out", default=default_out, help=f"output folder (default {default_out})")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_world_arguments(p)
 
 
 def scenario_overrides(args) -> dict:
-    """Scenario fields every evaluated map gets from the command line (the world flags given)."""
-    return world_overrides(args)
+    """Scenario fields every evaluated map gets from the command line (the world flags and
+    --obstacle-policy given)."""
+    overrides = world_overrides(args)
+    if getattr(args, "obstacle_policy", None):
+        overrides["obstacle_policy"] = args.obstacle_policy
+    return overrides
 
 
 def planners_from_args(args) -> list[str]:
@@ -181,7 +188,7 @@ def run(args) -> int:
         extra = {"suite": args.suite, "generated set seeds": f"{UNSEEN_SEED_BASE}..{last} (one layout each)"}
     else:
         names = split_names(args.scenarios or ",".join(DEFAULT_SCENARIOS), "--scenarios")
-        specs = cell_specs([load_scenario(s, **overrides) for s in names], planners, [args.speed], kwargs)
+        specs = cell_specs([load_scenario(s) for s in names], planners, [args.speed], kwargs, overrides=overrides)
     cells = evaluate(specs, episodes=args.episodes, workers=args.workers, progress=not args.quiet, desc="compare")
     summaries = summarize_all(cells)
     meta = meta_of(args, planners=",".join(planners), speed=args.speed, planner_args=kwargs, **extra, **overrides)

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from marl_nav.commands.compare import DEFAULT_PLANNERS, DEFAULT_SCENARIOS, split_names
+from marl_nav.commands.simulate import add_obstacle_policy_argument
 from marl_nav.commands.world import add_world_arguments, world_overrides
 
 WHAT = ("environments", "trajectories", "gif")
@@ -57,6 +58,7 @@ def add_parser(subparsers) -> None:
         help="keyword argument for one planner's factory (repeatable)",
     )
     p.add_argument("--checkpoint", default=None, metavar="PATH", help="dqn checkpoint (default: the shipped one)")
+    add_obstacle_policy_argument(p)
     p.add_argument("--out", default="results/render", help="output folder (default results/render)")
     add_world_arguments(p)
     p.set_defaults(func=run)
@@ -81,12 +83,15 @@ def trajectories_figure(scenarios: Sequence, planners: dict, seed: int, path: st
     """Per map, each planner's path from the same seed over the obstacles' faded tracks (Fig. 6).
 
     `planners` maps a label to a planner. Paths are offset slightly per planner so overlapping ones
-    stay visible; the end of each is marked: star success, x collision, square timeout.
+    stay visible; the end of each is marked: star success, x collision, square timeout. Walkers
+    that react to the robot (`chase`, learned policies) walk differently for each planner: their
+    tracks are then drawn per planner, faded in the planner's colour.
     """
     import numpy as np
     from matplotlib.figure import Figure
 
     from marl_nav.plotting import draw_state, save_figure, scenario_title
+    from marl_nav.policies import obstacle_policy
     from marl_nav.render import COLORS
 
     cols = min(4, len(scenarios))
@@ -101,13 +106,15 @@ def trajectories_figure(scenarios: Sequence, planners: dict, seed: int, path: st
         ends = [f"{n} {e.outcome.split('_')[0]} {e.steps}" for n, e in episodes.items()]
         lines = [", ".join(ends[i : i + 2]) for i in range(0, len(ends), 2)]  # two planners a line
         draw_state(ax, scenario, state, title="\n".join([f"{scenario_title(scenario)}, seed {seed}", *lines]))
-        longest = max(episodes.values(), key=lambda e: len(e.obstacle_paths))
-        tracks = np.array(longest.obstacle_paths)  # (T + 1, K, 2), the same for every planner
-        for i in range(tracks.shape[1]):
-            ax.plot(
-                tracks[:, i, 0], tracks[:, i, 1], color=np.array(COLORS["obstacle"]) / 255, alpha=0.25, linewidth=1.0
-            )
         n = len(episodes)
+        if obstacle_policy(scenario.obstacle_policy).robot_dependent:  # each planner met its own walkers
+            walks = [(np.array(e.obstacle_paths), colors[j % 10]) for j, e in enumerate(episodes.values())]
+        else:  # the same for every planner (the longest episode shows the most of them)
+            longest = max(episodes.values(), key=lambda e: len(e.obstacle_paths))
+            walks = [(np.array(longest.obstacle_paths), np.array(COLORS["obstacle"]) / 255)]
+        for tracks, color in walks:  # tracks: (T + 1, K, 2)
+            for i in range(tracks.shape[1]):
+                ax.plot(tracks[:, i, 0], tracks[:, i, 1], color=color, alpha=0.25, linewidth=1.0)
         for j, (name, ep) in enumerate(episodes.items()):
             offset = 0.25 * (j - (n - 1) / 2) / max(1, n - 1) if n > 1 else 0.0
             xy = np.array(ep.robot_path, dtype=float) + offset
@@ -153,17 +160,20 @@ def run(args) -> int:
     used = list(dict.fromkeys([*planners, *([args.policy] if "gif" in what else [])]))
     check_planners(used)
     kwargs = planner_kwargs_from_args(args, used)
-    world = world_overrides(args)
-    scenarios = [load_scenario(s, speed=args.speed, **world) for s in split_names(args.scenarios, "--scenarios")]
+    overrides = {"speed": args.speed, **world_overrides(args)}
+    if args.obstacle_policy:
+        overrides["obstacle_policy"] = args.obstacle_policy
+    names = split_names(args.scenarios, "--scenarios")
     out = Path(args.out)
     written = []
     if "environments" in what:
-        written.append(environments_figure([s.with_overrides(speed=1) for s in scenarios], out / "environments.png"))
+        written.append(environments_figure([load_scenario(s) for s in names], out / "environments.png"))
+    scenarios = [load_scenario(s, **overrides) for s in names] if "trajectories" in what else []
     if "trajectories" in what:
         built = {name: build_planner(name, kwargs.get(name)) for name in planners}
         written.append(trajectories_figure(scenarios, built, args.seed, out / "trajectories.png"))
     if "gif" in what:
-        scenario = load_scenario(args.scenario, speed=args.speed, **world)
+        scenario = load_scenario(args.scenario, **overrides)
         name = f"episode_{scenario.name}_{args.policy}_{args.seed}.gif"
         path, ep = episode_gif(
             scenario, build_planner(args.policy, kwargs.get(args.policy)), args.policy, args.seed, out / name, args.fps

@@ -93,7 +93,7 @@ def run(args) -> int:
     planners = planners_from_args(args)
     speeds = parse_speeds(args.speeds)
     scenarios = [load_scenario(s, **scenario_overrides(args)) for s in split_names(args.scenarios, "--scenarios")]
-    stress_map = load_scenario(args.stress_scenario, **scenario_overrides(args))
+    stress_map = load_scenario(args.stress_scenario)
     out = Path(args.out)
     if args.train:
         if args.checkpoint is not None:
@@ -103,8 +103,10 @@ def run(args) -> int:
     kwargs = planner_kwargs_from_args(args, planners)
 
     # one pass over every cell of both tables; a cell they share is played once
-    specs1 = cell_specs(scenarios, planners, speeds=[1], planner_kwargs=kwargs)
-    specs2 = cell_specs([stress_map], planners, speeds=speeds, planner_kwargs=kwargs)
+    specs1 = cell_specs(scenarios, planners, speeds=[1], planner_kwargs=kwargs, overrides=scenario_overrides(args))
+    specs2 = cell_specs(
+        [stress_map], planners, speeds=speeds, planner_kwargs=kwargs, overrides=scenario_overrides(args)
+    )
     unique = {s.key: s for s in [*specs1, *specs2]}
     workers = args.workers or auto_workers(len(unique) * args.episodes)
     pool = make_pool(workers) if workers > 1 else None
@@ -135,6 +137,7 @@ def run(args) -> int:
         "Table 1 maps": ", ".join(s.name for s in scenarios),
         "stress scenario": stress_map.name,
         "speeds": ", ".join(f"{k}x" for k in speeds),
+        **({"obstacle policy": args.obstacle_policy} if args.obstacle_policy else {}),
         **({"observation": "eq. 1 + 4 diagonal cells (beyond the paper)"} if args.diagonals else {}),
         **({"robot actions": args.actions} if args.actions else {}),
         **({"collision reading": args.collision} if args.collision else {}),

@@ -17,7 +17,6 @@ from collections import Counter
 from tqdm import tqdm
 
 from marl_nav.commands.world import add_world_arguments, world_overrides
-from marl_nav.policies import OBSTACLE_POLICIES
 from marl_nav.policies.registry import make_planner, planner_names
 
 OUTCOMES = ("success", "collision", "timeout")
@@ -47,12 +46,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     p.add_argument("--speed", type=int, default=None, help="override the obstacles' speed k (sub-moves per step)")
     p.add_argument("--max-steps", type=int, default=None, help="override the episode step limit")
-    p.add_argument(
-        "--obstacle-policy",
-        default=None,
-        choices=sorted(OBSTACLE_POLICIES),
-        help="override the scenario's obstacle behaviour",
-    )
+    add_obstacle_policy_argument(p)
     p.add_argument(
         "--render",
         default=None,
@@ -69,6 +63,22 @@ def add_parser(subparsers) -> None:
     p.add_argument("--fps", type=float, default=4, help="GIF frames per second (default 4)")
     add_world_arguments(p)
     p.set_defaults(func=run)
+
+
+def add_obstacle_policy_argument(p) -> None:
+    """--obstacle-policy SPEC, shared by every command that plays episodes."""
+    p.add_argument(
+        "--obstacle-policy",
+        default=None,
+        metavar="SPEC",
+        help=OBSTACLE_POLICY_HELP,
+    )
+
+
+OBSTACLE_POLICY_HELP = (
+    "the walkers' behaviour instead of the scenario's: random_walk, stationary, chase, the .pt of a learned"
+    " policy (marl-nav train-obstacles) or mix:A,B,... (one member per episode)"
+)
 
 
 def parse_policy_args(items: list[str]) -> dict:

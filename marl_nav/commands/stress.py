@@ -114,8 +114,8 @@ def run(args) -> int:
     planners = planners_from_args(args)
     kwargs = planner_kwargs_from_args(args, planners)
     speeds = parse_speeds(args.speeds)
-    scenario = load_scenario(args.scenario, **scenario_overrides(args))
-    specs = cell_specs([scenario], planners, speeds=speeds, planner_kwargs=kwargs)
+    scenario = load_scenario(args.scenario)
+    specs = cell_specs([scenario], planners, speeds=speeds, planner_kwargs=kwargs, overrides=scenario_overrides(args))
     cells = evaluate(specs, episodes=args.episodes, workers=args.workers, progress=not args.quiet, desc="stress")
     summaries = summarize_all(cells)
     meta = meta_of(

@@ -174,15 +174,18 @@ def cell_specs(
     speeds: Sequence[int] = (1,),
     planner_kwargs: dict[str, dict] | None = None,
     seed_base: int = EVAL_SEED_BASE,
+    overrides: dict | None = None,
 ) -> list[CellSpec]:
     """The cross product scenario x speed x planner, with each planner's options by name, every cell
-    on the seeds from `seed_base`."""
+    on the seeds from `seed_base`; `overrides` (scenario fields, e.g. the obstacle policy) are
+    applied together with each speed, so a learned obstacle policy is checked against the speed it
+    runs at."""
     planner_kwargs = planner_kwargs or {}
     specs = []
     for scenario in scenarios:
         base = load_scenario(scenario)
         for speed in speeds:
-            loaded = base.with_overrides(speed=int(speed))
+            loaded = base.with_overrides(speed=int(speed), **(overrides or {}))
             for planner in planners:
                 options = dict(planner_kwargs.get(planner_label(planner), {}))
                 specs.append(CellSpec(loaded, planner, options, seed_base))

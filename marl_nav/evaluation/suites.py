@@ -44,8 +44,8 @@ def suite_specs(
         raise ValueError(f"--suite {suite!r}: unknown suite; allowed: {', '.join(SUITES)}")
     unseen_seeds(episodes)  # more episodes than the frozen set has layouts: a one-line error
     overrides = overrides or {}
-    maps = [load_scenario(name, **overrides) for name in unseen_maps()]
-    specs = cell_specs(maps, planners, speeds=speeds, planner_kwargs=planner_kwargs)
-    generated = load_scenario(GENERATED, **overrides)
-    specs += cell_specs([generated], planners, speeds, planner_kwargs, seed_base=UNSEEN_SEED_BASE)
+    maps = [load_scenario(name) for name in unseen_maps()]
+    specs = cell_specs(maps, planners, speeds=speeds, planner_kwargs=planner_kwargs, overrides=overrides)
+    generated = load_scenario(GENERATED)
+    specs += cell_specs([generated], planners, speeds, planner_kwargs, seed_base=UNSEEN_SEED_BASE, overrides=overrides)
     return specs

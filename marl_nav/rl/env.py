@@ -84,6 +84,8 @@ class NavEnv(EnvBase):
         categorical_actions: bool = True,
         **overrides,
     ):
+        if isinstance(obstacle_policy, (str, Path)):  # a spec is a scenario field: loaded and checked with it
+            overrides["obstacle_policy"], obstacle_policy = str(obstacle_policy), None
         scenario = load_scenario(scenario, **overrides)
         batch_size = torch.Size([batch_size] if isinstance(batch_size, int) else batch_size)
         if len(batch_size) == 0 or any(b < 1 for b in batch_size):
