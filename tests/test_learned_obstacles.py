@@ -1,5 +1,6 @@
 """A learned obstacle policy plugs in by path: scenario files, every command, mixtures, the oracle's refusal."""
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ from marl_nav.cli import main
 from marl_nav.evaluation import run_planner_episodes
 from marl_nav.models import ObstacleMLP, save_obstacle_policy
 from marl_nav.policies import LearnedObstacles, Mixture, RandomWalk, obstacle_policy
-from marl_nav.policies.oracle import OraclePlanner, solve_all
+from marl_nav.policies.oracle import solve_all
 from marl_nav.policies.registry import make_planner
 from marl_nav.scenario import ScenarioError, load_scenario
 
@@ -106,13 +107,15 @@ def test_a_mixture_draws_one_member_per_episode(policy):
     np.testing.assert_array_equal(mix.choice(scenario.initial_state(np.arange(200))), choice)  # a seed fixes it
 
 
-def test_the_oracle_refuses_robot_dependent_walkers_with_its_message(policy):
-    message = "depends on the robot, so the seed fixes no obstacle trajectory; allowed: random_walk, stationary"
+def test_the_oracle_and_hindsight_refuse_robot_dependent_walkers_with_their_message(policy):
+    message = "depends on the robot, so the walkers' future is no function of the seed and their cells; allowed: random_walk, stationary"
     for walkers in (policy, "chase", f"mix:random_walk,{policy}"):
-        with pytest.raises(ValueError, match=f"oracle: obstacle policy .* {message}"):
-            solve_all(load_scenario("B", obstacle_policy=walkers), [0])
-        with pytest.raises(ValueError, match=message):
-            run_planner_episodes(load_scenario("B", obstacle_policy=walkers), OraclePlanner(), [0])
+        scenario = load_scenario("B", obstacle_policy=walkers)
+        with pytest.raises(ValueError, match=f"oracle: obstacle policy '{re.escape(walkers)}' {message}"):
+            solve_all(scenario, [0])
+        for planner in ("oracle", "hindsight"):
+            with pytest.raises(ValueError, match=f"{planner}: obstacle policy .* {message}"):
+                run_planner_episodes(scenario, make_planner(planner), [0])
 
 
 def test_every_command_takes_obstacle_policy(policy, tmp_path, capsys):
