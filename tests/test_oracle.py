@@ -5,7 +5,7 @@ import pytest
 
 import marl_nav
 from marl_nav import core
-from marl_nav.policies import RandomPlanner, obstacle_policy
+from marl_nav.policies import RandomPlanner, Stationary, obstacle_policy
 from marl_nav.policies.astar import AStarPlanner
 from marl_nav.policies.dwa import DWAPlanner
 from marl_nav.policies.oracle import OraclePlanner, solve, solve_all
@@ -237,7 +237,9 @@ def test_generated_layouts_are_solved_per_seed():
 
 
 def test_replay_detects_obstacles_driven_by_another_policy():
-    env = marl_nav.parallel_env("A", obstacle_policy="stationary")  # the scenario says random_walk
+    # an instance drives the env's walkers as given (a name would become the scenario's field, which
+    # the oracle then solves with); the scenario says random_walk
+    env = marl_nav.parallel_env("A", obstacle_policy=Stationary())
     with pytest.raises(RuntimeError, match="obstacles are not where the solved episode has them"):
         marl_nav.run_episode(env, OraclePlanner(), 0)
 

@@ -43,11 +43,7 @@ def run(args) -> int:
     from marl_nav.rl.train import train
 
     if args.resume:
-        out = Path(args.resume)
-        if args.out and Path(args.out) != out:
-            raise ValueError(f"--out {args.out} and --resume {args.resume} name different run directories")
-        if not (out / CHECKPOINT).is_file():
-            raise FileNotFoundError(f"{out / CHECKPOINT}: no checkpoint to resume from")
+        out = resume_folder(args, CHECKPOINT)
         cfg = config_from_args(args, base=TrainConfig.load(out / "config.json"))
     else:
         cfg = config_from_args(args)
@@ -70,6 +66,16 @@ def run(args) -> int:
             steps = f"mean steps {r['mean_steps']:.1f}" if r["successes"] else "no success"
             print(f"  greedy on {name} ({label}): {r['successes']}/{r['episodes']} successes, {steps}")
     return 0
+
+
+def resume_folder(args, checkpoint: str) -> Path:
+    """The run folder --resume names, checked against --out and for its checkpoint file."""
+    out = Path(args.resume)
+    if args.out and Path(args.out) != out:
+        raise ValueError(f"--out {args.out} and --resume {args.resume} name different run directories")
+    if not (out / checkpoint).is_file():
+        raise FileNotFoundError(f"{out / checkpoint}: no checkpoint to resume from")
+    return out
 
 
 def _percent(rate: float | None) -> str:

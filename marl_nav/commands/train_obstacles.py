@@ -53,6 +53,7 @@ def add_parser(subparsers) -> None:
 def run(args) -> int:
     from dataclasses import replace
 
+    from marl_nav.commands.train import resume_folder
     from marl_nav.rl.config import given_fields
     from marl_nav.rl.obstacle_config import ObstacleConfig
     from marl_nav.rl.train_obstacles import CHECKPOINT, alternate, train_obstacles
@@ -65,11 +66,7 @@ def run(args) -> int:
             raise FileNotFoundError(f"--checkpoint {args.checkpoint}: no such file or folder")
         given["robot_checkpoint"] = args.checkpoint
     if args.resume:
-        out = Path(args.resume)
-        if args.out and Path(args.out) != out:
-            raise ValueError(f"--out {args.out} and --resume {args.resume} name different run directories")
-        if not (out / CHECKPOINT).is_file():
-            raise FileNotFoundError(f"{out / CHECKPOINT}: no checkpoint to resume from")
+        out = resume_folder(args, CHECKPOINT)
         cfg = replace(ObstacleConfig.load(out / "config.json"), **given)
     else:
         cfg = ObstacleConfig(**given)

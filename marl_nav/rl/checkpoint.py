@@ -127,15 +127,20 @@ def load_checkpoint(path: str | Path, cfg: TrainConfig) -> dict:
     missing = {"episode", "env_steps", "updates", "update_credit", "env_episodes"} - set(state["counters"])
     if missing:
         raise CheckpointError(f"{path}: counters lack {', '.join(sorted(missing))} (written by an older version?)")
-    saved = TrainConfig.from_dict(json.loads(state["config"]), str(path))
+    check_config(state, path, cfg, RESUMABLE_CHANGES)
+    return state
+
+
+def check_config(state: dict, path: Path, cfg, resumable: set[str]) -> None:
+    """Refuse a checkpoint whose saved config differs from `cfg` in a field outside `resumable`."""
+    saved = type(cfg).from_dict(json.loads(state["config"]), str(path))
     diffs = [
         f"{name}={getattr(saved, name)!r} (now {getattr(cfg, name)!r})"
         for name in saved.__dataclass_fields__
-        if name not in RESUMABLE_CHANGES and getattr(saved, name) != getattr(cfg, name)
+        if name not in resumable and getattr(saved, name) != getattr(cfg, name)
     ]
     if diffs:
         raise CheckpointError(f"{path}: written with a different config: {', '.join(diffs)}")
-    return state
 
 
 def restore_training(state: dict, loss_fn, optimizer, buffer, env) -> None:

@@ -35,6 +35,12 @@ def _param(default: Any, help: str) -> Any:
 class JsonConfig:
     """A frozen config dataclass saved beside its run as JSON (`to_json`, `from_dict`, `load`)."""
 
+    def refuse_invalid(self, checks: dict[str, tuple[bool, str]]) -> None:
+        """One-line error for the first field whose check (ok, allowed values) fails."""
+        for name, (ok, allowed) in checks.items():
+            if not ok:
+                raise ValueError(f"config field {name!r} = {getattr(self, name)!r} is invalid; allowed: {allowed}")
+
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2)
 

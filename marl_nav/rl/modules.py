@@ -20,20 +20,10 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 
-from marl_nav.models import ObstacleMLP, sample_submoves, save_obstacle_policy
+from marl_nav.models import ObstacleMLP, sample_submoves, save_obstacle_policy  # noqa: F401 - re-exported
 from marl_nav.models import load_obstacle_policy as load_module
 from marl_nav.policies import OBSTACLE_POLICIES, ObstaclePolicy, obstacle_policy
 from marl_nav.policies.obstacles import MIX_PREFIX
-
-__all__ = [
-    "ObstacleMLP",
-    "ObstacleModule",
-    "direct_writes",
-    "load_module",
-    "make_policy",
-    "obstacle_module",
-    "save_obstacle_policy",
-]
 
 ObstacleSpec = str | Path | ObstaclePolicy | TensorDictModuleBase | torch.nn.Module
 

@@ -99,9 +99,7 @@ class ObstacleConfig(JsonConfig):
             "rounds": (self.rounds >= 1, ">= 1"),
             "robot_episodes": (self.robot_episodes >= 1, ">= 1"),
         }
-        for name, (ok, allowed) in checks.items():
-            if not ok:
-                raise ValueError(f"config field {name!r} = {getattr(self, name)!r} is invalid; allowed: {allowed}")
+        self.refuse_invalid(checks)
 
     @property
     def batch_frames(self) -> int:

@@ -254,14 +254,7 @@ def load_checkpoint(path: Path, cfg: ObstacleConfig) -> dict:
             f"{path}: not an obstacle-training checkpoint (format {state.get('format')!r}, version"
             f" {state.get('version')!r}; allowed: {CHECKPOINT_FORMAT!r}, {CHECKPOINT_VERSION})"
         )
-    saved = ObstacleConfig.from_dict(json.loads(state["config"]), str(path))
-    diffs = [
-        f"{name}={getattr(saved, name)!r} (now {getattr(cfg, name)!r})"
-        for name in saved.__dataclass_fields__
-        if name not in RESUMABLE_CHANGES and getattr(saved, name) != getattr(cfg, name)
-    ]
-    if diffs:
-        raise CheckpointError(f"{path}: written with a different config: {', '.join(diffs)}")
+    ckpt.check_config(state, path, cfg, RESUMABLE_CHANGES)
     return state
 
 
