@@ -5,11 +5,14 @@ Each step the planner:
    default the scenario's LiDAR range R; `full_knowledge=True` senses all of them);
 2. marks as blocked every sensed obstacle's cell and every cell it can reach during the coming
    step (k sub-moves at speed k, around walls, the goal excepted: obstacles never enter it);
-3. runs A* (4-connected, unit costs, Manhattan heuristic) from the robot to the goal on the static
-   map with those cells blocked, and takes the first move of the path.
+3. runs A* (the scenario's moves: 4-connected, or 8-connected with `actions` 8 and 9, by the core's
+   move rule, so no corner cutting; unit costs; Manhattan heuristic, Chebyshev with diagonals)
+   from the robot to the goal on the static map with those cells blocked, and takes the first move
+   of the path (a shortest path never waits).
 
-Fallback when no such path exists (the sensed obstacles wall the robot off): among the moves that
-stay on the grid and out of walls, prefer those to cells no sensed obstacle can reach this step,
+Fallback when no such path exists (the sensed obstacles wall the robot off): among the actions that
+are no static collision (wait included, when the scenario has it: the robot's own cell is a
+candidate like the others), prefer those to cells no sensed obstacle can reach this step,
 then the fewest obstacles able to reach the cell, then the shortest static-map distance to the
 goal (the plan on the static map only), then the action order. So the robot keeps making
 progress on the static map whenever a move is safe, and takes the least exposed move otherwise.
@@ -202,7 +205,7 @@ def astar(
     """
     blocked = np.ascontiguousarray(blocked, dtype=np.bool_)
     if table is None:
-        table = move_table(np.zeros_like(blocked))
+        table = move_table(np.zeros_like(blocked))  # the paper's 4 moves; `blocked` holds the walls
     actions = np.empty(blocked.size, dtype=np.int64)
     if diagonal is None:
         diagonal = has_diagonals(table, blocked.shape[1])
@@ -232,7 +235,7 @@ class AStarPlanner(Planner):
         self.speed = scenario.speed
         self.walls = state.walls[0].copy()
         self.goal = state.goal[0].copy()
-        self.moves = RobotMoves.on(self.walls)
+        self.moves = RobotMoves.on(self.walls, scenario.actions)
         self.static_distance = self.moves.distances(self.goal)
 
     def sense(self, observation, state) -> np.ndarray:

@@ -1,7 +1,9 @@
 """The Dynamic Window Approach (Fox, Burgard and Thrun, 1997) fitted to the grid.
 
 Each step the planner:
-1. forms the dynamic window: the 4 unit moves, minus those that leave the grid or enter a wall;
+1. forms the dynamic window: the scenario's actions (the 4 unit moves; with `actions` 5 and 9
+   wait, with 8 and 9 the diagonals) minus the static collisions of the core's move rule (off the
+   grid, into a wall, a diagonal past a wall);
 2. senses the dynamic obstacles within its sensing radius (default the LiDAR range R) and gives
    each a constant velocity: its displacement since the previous step, matched to the nearest
    cell sensed then (Manhattan distance at most k; an obstacle without a match gets velocity 0);
@@ -12,11 +14,13 @@ Each step the planner:
 4. drops the moves predicted to collide during the first step (the grid's braking distance is one
    step: the robot may pick any move again next step) and maximizes
    G = alpha * heading + beta * clearance + gamma * velocity, each term in [0, 1]:
-   heading = progress toward the goal over the horizon, (d(p_0) - d(p_H) + H) / 2H, with d the
-   Euclidean distance (or the static-map path length with `heading="geodesic"`);
+   heading = progress toward the goal over the horizon, (d(p_0) - d(p_H) + vH) / 2vH, with d the
+   Euclidean distance (or the static-map path length in moves with `heading="geodesic"`) and v
+   the most d can change in one step (1; sqrt 2 for the Euclidean distance with diagonal moves);
    clearance = min(cap, Manhattan distance to the nearest predicted obstacle cell along the
    simulated trajectory) / cap (1 when nothing is sensed);
-   velocity = cells actually travelled over the horizon / H (a stall at a wall lowers it).
+   velocity = the Euclidean length actually travelled over the horizon / (v_max H), v_max the
+   longest move (1, or sqrt 2 with diagonals): a stall at a wall, or waiting, lowers it.
    Ties go to the lower action index.
 5. If every move in the window is predicted to collide, it takes the move whose new cell lies
    farthest (Manhattan) from the nearest sensed obstacle's current cell, ties by G.
@@ -98,7 +102,7 @@ class DWAPlanner(Planner):
         self.speed = scenario.speed
         self.walls = state.walls[0].copy()
         self.goal = (int(state.goal[0, 0]), int(state.goal[0, 1]))
-        self.moves = RobotMoves.on(self.walls)
+        self.moves = RobotMoves.on(self.walls, scenario.actions)
         # the longest move (1 cell, sqrt 2 with diagonals): velocity and heading are fractions of it
         self.top_speed = float(np.sqrt(2.0)) if self.moves.diagonal else 1.0
         if self.config.heading == "geodesic":

@@ -29,8 +29,12 @@ goal can only be reached by a detour longer than `slack` extra steps counts as a
 actions has reached the goal or died, so the cap only bounds the rare futures in which some
 action survives without reaching the goal (docs/baselines.md measures its effect).
 
-Refused with a one-line error: obstacle behaviours that depend on the robot (`chase`, learned
-ones; as for the oracle, their future is no function of the walkers' cells and the noise alone).
+It plays every action set (`actions` 4, 5, 8, 9: the candidates are the set's actions, moved by
+the core's move rule, wait and the no-corner-cutting rule included) and the collision readings
+"swept" and "end" (the sweep checks the sub-steps the reading checks). Refused with a one-line
+error: the "enter" reading, under which the robot's cell blocks the walkers, so their futures
+depend on the robot's whole path (a sweep would have to carry the walkers' cells per robot path),
+and obstacle behaviours that depend on the robot (`chase`, learned ones), as for the oracle.
 It uses from the core state: the static map, the goal, its own cell, every walker's cell and t.
 """
 
@@ -41,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from marl_nav import core
-from marl_nav.policies.oracle import robot_independent_policy
+from marl_nav.policies.oracle import checked_cells, robot_independent_policy, seed_fixed_reading
 from marl_nav.policies.planner import Planner
 from marl_nav.policies.reach import RobotMoves, advance
 
@@ -82,9 +86,10 @@ class HindsightPlanner(Planner):
         self.last_scores: Scores | None = None
 
     def reset(self, scenario, state, seed: int) -> None:
+        seed_fixed_reading(scenario, "hindsight")
         self.policy = robot_independent_policy(scenario, "hindsight")
         self.params = scenario.params()
-        self.moves = RobotMoves.on(state.walls[0])
+        self.moves = RobotMoves.on(state.walls[0], scenario.actions)
         self.height = self.moves.height
         self.tables = self.moves.table[None]  # (1, A, W * H): every future plays on the one map
         self.goals = np.array([self.moves.flat(state.goal[0])], dtype=np.int64)
@@ -121,8 +126,9 @@ class HindsightPlanner(Planner):
             _, obstacle_obs = core.observe(self.params, futures)
             trajectory = core.move_obstacles(self.params, futures, self.policy(obstacle_obs), active=before > 0)
             futures.t += 1
+            checked = checked_cells(self.params, trajectory)  # the sub-steps the collision reading checks
             running = advance(
-                alive, self.tables, self.goals, layout, self.height, trajectory, layer == 0, pending, nxt, reached
+                alive, self.tables, self.goals, layout, self.height, checked, layer == 0, pending, nxt, reached
             )
             hits = ((reached[:, None] >> bit) & 1).sum(0, dtype=np.int64)
             dead = (((before & ~reached & ~pending)[:, None] >> bit) & 1).sum(0, dtype=np.int64)

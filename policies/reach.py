@@ -7,8 +7,8 @@ independent samples of the walkers' future at once (`advance`):
 
     entered = moves(alive) ;  reached = entered[goal] ;  alive' = entered & ~occupied
 
-where `occupied` holds every cell a walker stands on at an instant the collision rule checks
-during that step (the core's rule: after each sub-step 0..k). Entering the goal ends the episode
+where `occupied` holds every cell a walker stands on at an instant the collision reading checks
+during that step (`oracle.checked_cells`: after each sub-step 0..k, or 0 and k under "end"). Entering the goal ends the episode
 before any walker moves, so it is tested before the occupancy. Each cell of `alive` carries a
 bitmask rather than a bool: bit a is set when the robot can stand there having taken action a
 first, so one sweep answers "after which first actions is the goal still reachable" for every
@@ -88,8 +88,9 @@ class RobotMoves:
     diagonal: bool  # the action set has diagonal moves
 
     @classmethod
-    def on(cls, walls: np.ndarray) -> RobotMoves:
-        table = move_table(walls)
+    def on(cls, walls: np.ndarray, actions: int = 4) -> RobotMoves:
+        """The moves of the `actions` set (the scenario's `actions`) on `walls` (W, H)."""
+        table = move_table(walls, actions)
         return cls(table, walls.shape[1], has_diagonals(table, walls.shape[1]))
 
     def flat(self, cell) -> int:

@@ -221,3 +221,86 @@ def test_full_knowledge_and_radius_options():
         assert far.radius == 100.0 and full.radius == float("inf")
         with pytest.raises(ValueError, match="sensing_radius must be >= 0"):
             cls(sensing_radius=-1.0).reset(scenario, state, 0)
+
+
+# ------------------------------------------------------------------------ wait and diagonal moves
+
+
+def test_astar_waits_when_every_move_is_exposed():
+    # walkers at (2, 0) and (0, 2) can step onto (1, 0) and (0, 1): both moves out of the corner
+    # are exposed, the corner itself is not. With 4 actions the fallback must move; with wait it stays
+    scenario = scenario_of("......G\n.......\n.......\n.......\no......\n.......\nS.o....")
+    state = placed(scenario, (0, 0), [(2, 0), (0, 2)])
+    planner = AStarPlanner()
+    planner.reset(scenario, state, 0)
+    assert planner.act(None, state) == core.Action.RIGHT and planner.last_fallback
+    five = scenario.with_overrides(actions=5)
+    planner.reset(five, state, 0)
+    assert planner.act(None, state) == 4 and planner.last_fallback  # 4: wait
+
+
+def test_astar_takes_the_diagonal_shortcut_in_the_open():
+    scenario = scenario_of(OPEN_7.replace("S.o", "S.."), max_steps=50)  # no walker: (0, 0) to (6, 6)
+    for actions, steps in ((4, 12), (5, 12), (8, 6), (9, 6)):
+        episode = marl_nav.run_episode(marl_nav.parallel_env(scenario, actions=actions), AStarPlanner(), 0)
+        assert (episode.outcome, episode.steps) == ("success", steps), actions
+    planner = AStarPlanner()
+    eight = scenario.with_overrides(actions=8)
+    state = eight.initial_state([0])
+    planner.reset(eight, state, 0)
+    assert planner.act(None, state) == 4  # 4: up-right
+
+
+def test_astar_does_not_cut_corners():
+    # a wall at (1, 0) beside the start: up-right from (0, 0) passes it, which the core forbids
+    scenario = scenario_of("....G\n.....\n.....\n.....\nS#...", max_steps=30).with_overrides(actions=8)
+    state = scenario.initial_state([0])
+    path = astar(state.walls[0], (0, 0), scenario.goal, *_moves(scenario))
+    cell, params = (0, 0), scenario.params()
+    for action in path:  # every move legal by the core's rule, ending on the goal
+        cell, outcome = core.robot_move(params, scenario.walls, scenario.goal, cell, action)
+        assert outcome in (core.Outcome.RUNNING, core.Outcome.SUCCESS)
+    assert cell == scenario.goal and path[0] != 4
+    assert len(path) == 5  # up to (0, 1), then 4 moves to (4, 4): one more than the open grid's 4
+    episode = marl_nav.run_episode(marl_nav.parallel_env(scenario), AStarPlanner(), 0)
+    assert (episode.outcome, episode.steps) == ("success", 5)
+
+
+def _moves(scenario):
+    from marl_nav.policies.reach import RobotMoves
+
+    moves = RobotMoves.on(scenario.walls, scenario.actions)
+    return moves.table, moves.diagonal
+
+
+def test_dwa_waits_when_every_move_is_predicted_to_collide():
+    scenario = scenario_of(".....G\n......\n......\n......\n.....o\nS...o.")
+    for actions, expected in ((4, None), (5, 4)):
+        sc = scenario.with_overrides(actions=actions)
+        planner = DWAPlanner()
+        first = placed(sc, (0, 0), [(3, 0), (0, 3)])
+        planner.reset(sc, first, 0)
+        planner.act(None, first)
+        second = placed(sc, (0, 0), [(2, 0), (0, 2)])  # both come closer: predicted on (1, 0) and (0, 1)
+        action = planner.act(None, second)
+        by_action = {e.action: e for e in planner.last_evaluations}
+        assert by_action[core.Action.RIGHT].collides and by_action[core.Action.UP].collides
+        if expected is None:
+            assert action in (core.Action.RIGHT, core.Action.UP)  # the fallback: every move collides
+        else:
+            assert not by_action[4].collides and by_action[4].velocity == 0.0 and action == expected
+
+
+def test_dwa_moves_diagonally_in_the_open_and_never_past_a_corner():
+    scenario = scenario_of(OPEN_7.replace("S.o", "S.."), max_steps=50, actions=8)
+    state = scenario.initial_state([0])
+    planner = DWAPlanner()
+    planner.reset(scenario, state, 0)
+    assert planner.act(None, state) == 4  # up-right: the most progress and speed
+    assert {e.action for e in planner.last_evaluations} == {0, 2, 4}  # the rest leave the grid
+    assert {e.action: e for e in planner.last_evaluations}[4].velocity == pytest.approx(1.0)
+    walled = scenario_of("......G\n.......\n.......\n.......\n.......\n.......\nS#.....", max_steps=50, actions=8)
+    state = walled.initial_state([0])
+    planner.reset(walled, state, 0)
+    planner.act(None, state)
+    assert {e.action for e in planner.last_evaluations} == {2}  # right: the wall; up-right: past its corner

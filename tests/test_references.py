@@ -12,6 +12,7 @@ from marl_nav.policies.astar import AStarPlanner
 from marl_nav.policies.astar_beams import AStarBeamsPlanner, beam_walkers
 from marl_nav.policies.hindsight import HindsightPlanner
 from marl_nav.policies.oracle import solve_all
+from marl_nav.policies.reach import RobotMoves
 from marl_nav.policies.registry import make_planner, planner_names
 from marl_nav.scenario import load_scenario, parse_scenario
 
@@ -41,7 +42,7 @@ def sensed(scenario, robot, obstacles) -> set[tuple[int, int]]:
 
 
 def without_walkers(name: str, **overrides):
-    """Map `name` with its dynamic obstacles removed (their cells become free)."""
+    """Map `name` with its dynamic obstacles removed (their cells become free), with `overrides`."""
     s = load_scenario(name)
     text = s.ascii().replace("o", ".")
     return parse_scenario(f'name = "{name}-empty"\nmax_steps = {s.max_steps}\nmap = """\n{text}\n"""\n').with_overrides(
@@ -97,21 +98,25 @@ def test_astar_beams_walks_where_a_hidden_walker_can_step_in():
 # ---------------------------------------------------------------------------------------- hindsight
 
 
+@pytest.mark.parametrize("actions", [4, 5, 8, 9])
 @pytest.mark.parametrize("name", ["A", "B", "C", "D"])
-def test_hindsight_equals_the_oracle_without_walkers(name):
-    for max_steps in (200, 27):  # 27: one step short of every map's 28-step static path, so both fail
-        scenario = without_walkers(name, max_steps=max_steps)
+def test_hindsight_equals_the_oracle_without_walkers(name, actions):
+    shortest = int(RobotMoves.on(load_scenario(name).walls, actions).distances(load_scenario(name).goal)[0, 0])
+    for max_steps in (200, shortest - 1):  # one step short of the static path: both time out
+        scenario = without_walkers(name, max_steps=max_steps, actions=actions)
         seeds = [0, 1]
         oracle = solve_all(scenario, seeds)
         episodes = run_episodes(scenario, HindsightPlanner(samples=4), seeds)
         assert [s.outcome for s in oracle] == [core.Outcome(o) for o in episodes.outcome]
         assert [s.steps or max_steps for s in oracle] == episodes.steps.tolist()
+    assert oracle[0].steps is None and solve_all(without_walkers(name, actions=actions), [0])[0].steps == shortest
 
 
+@pytest.mark.parametrize("actions", [4, 9])
 @pytest.mark.parametrize("name", ["C", "D"])
-def test_hindsight_equals_the_oracle_with_walkers_standing_still(name):
+def test_hindsight_equals_the_oracle_with_walkers_standing_still(name, actions):
     # stationary walkers: every sampled future is the true one, so each step's choice is optimal
-    scenario = load_scenario(name, obstacle_policy="stationary")
+    scenario = load_scenario(name, obstacle_policy="stationary", actions=actions)
     seeds = [0]
     episodes = run_episodes(scenario, HindsightPlanner(samples=2), seeds)
     assert episodes.steps.tolist() == [s.steps for s in solve_all(scenario, seeds)]
@@ -150,10 +155,40 @@ def test_hindsight_keeps_out_of_a_walkers_reach_by_its_model():
     assert planner.last_scores.wins.tolist() == [64, 0, 64, 0]
 
 
+def test_hindsight_waits_when_every_move_is_exposed():
+    # random walkers at (0, 2) and (2, 0) can each step onto two of the robot's four neighbours;
+    # its own cell (1, 1) is two sub-moves from both
+    scenario = scenario_of("......G\n.......\n.......\n.......\no......\n.......\nS.o....", actions=5)
+    _, state = placed(scenario, (1, 1), [(0, 2), (2, 0)])
+    planner = HindsightPlanner(samples=64)
+    planner.reset(scenario, state, 3)
+    assert planner.act(None, state) == 4  # 4: wait
+    wins = planner.last_scores.wins
+    assert wins[4] == 64 and wins[:4].max() < 64
+
+
+def test_the_end_reading_credits_every_future_the_swept_one_does():
+    # at speed 2 the walker at (2, 0) may pass (1, 0) in mid-step: a collision when swept, not at the end
+    swept = scenario_of("......G\n.......\n.......\n.......\n.......\n.......\nS.o....", speed=2)
+    end = swept.with_overrides(collision="end")
+    scores = {}
+    for scenario in (swept, end):
+        planner = HindsightPlanner(samples=64)
+        state = scenario.initial_state([11])
+        planner.reset(scenario, state, 11)  # the same seed: the same sampled futures
+        planner.act(None, state)
+        scores[scenario.collision] = planner.last_scores.wins
+    assert (scores["end"] >= scores["swept"]).all()  # the end reading checks a subset of the instants
+    assert scores["end"][core.Action.RIGHT] > scores["swept"][core.Action.RIGHT]
+
+
 def test_hindsight_refuses_robot_dependent_walkers_and_bad_settings():
     scenario = load_scenario("A", obstacle_policy="chase")
     with pytest.raises(ValueError, match="hindsight: obstacle policy 'chase' depends on the robot"):
         marl_nav.run_episode(marl_nav.parallel_env(scenario), HindsightPlanner(), 0)
+    blocking = load_scenario("A", collision="enter")
+    with pytest.raises(ValueError, match="hindsight: collision reading 'enter' lets the robot block"):
+        marl_nav.run_episode(marl_nav.parallel_env(blocking), HindsightPlanner(), 0)
     with pytest.raises(ValueError, match="samples must be an integer >= 1"):
         HindsightPlanner(samples=0)
     with pytest.raises(ValueError, match="slack must be an integer >= 0 or None"):
