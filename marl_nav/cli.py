@@ -9,7 +9,7 @@ import os
 import sys
 
 # Modules under marl_nav.commands, in the order their sub-commands appear in --help.
-COMMANDS = ["scenarios", "simulate", "train", "train_obstacles", "compare", "stress", "render", "reproduce"]
+COMMANDS = ["scenarios", "simulate", "train", "train_obstacles", "sweep", "compare", "stress", "render", "reproduce"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from marl_nav.core.constants import ACTION_SETS, COLLISION_READINGS
+from marl_nav.scenario import OVERRIDES
 
 LOSSES = ("l2", "smooth_l1")
 EPS_SCHEDULES = ("episode", "linear")
@@ -72,6 +73,14 @@ class TrainConfig(JsonConfig):
 
     preset: str = _param("paper", "named set of defaults: 'paper' (as written in the paper) or 'improved' (ours)")
     scenario: str = _param("train", "scenario to train on: a shipped name (train, A-D) or a TOML path")
+    scenario_overrides: dict[str, Any] = field(
+        default_factory=dict,
+        metadata={
+            "help": "scenario values replaced in training and in the end-of-run evaluation, as KEY=VALUE with a"
+            " TOML value (e.g. speed=2 lidar_range=4 'rewards={goal=20}'); keys: "
+            + ", ".join(sorted(OVERRIDES - {"max_steps", "diagonals", "actions", "collision", "obstacle_policy"}))
+        },
+    )
     obstacle_policy: str = _param(
         "",
         "obstacle behaviour while training: a registered name, an ObstacleMLP .pt or 'module:attr' ('': the scenario's)",
@@ -170,6 +179,17 @@ class TrainConfig(JsonConfig):
         for name, (ok, allowed) in checks.items():
             if not ok:
                 raise ValueError(f"config field {name!r} = {getattr(self, name)!r} is invalid; allowed: {allowed}")
+        own = {f.name for f in fields(self)}
+        for key in self.scenario_overrides:
+            if key in own:
+                raise ValueError(
+                    f"config field 'scenario_overrides': {key!r} is a config field of its own; set {key} instead"
+                )
+            if key not in OVERRIDES:
+                allowed = ", ".join(sorted(OVERRIDES - own))
+                raise ValueError(
+                    f"config field 'scenario_overrides': {key!r} is not a scenario override; allowed: {allowed}"
+                )
 
 
 # The `improved` preset: ours, chosen by the measurements in docs/training.md.
@@ -224,12 +244,14 @@ def add_config_arguments(
             "collision": COLLISION_READINGS,
         }
     for f in fields(cls):
-        default = f.default if f.default is not MISSING else None
+        default = f.default if f.default is not MISSING else f.default_factory()
         help_text = f"{f.metadata['help']} ({label}: {default!r})"
         if f.name == "preset":
             parser.add_argument(_flag(f.name), choices=list(PRESETS), default=None, help=f.metadata["help"])
         elif isinstance(default, bool):
             parser.add_argument(_flag(f.name), action=argparse.BooleanOptionalAction, default=None, help=help_text)
+        elif isinstance(default, dict):
+            parser.add_argument(_flag(f.name), nargs="+", default=None, metavar="KEY=VALUE", help=help_text)
         elif isinstance(default, tuple):
             kind = type(default[0])
             parser.add_argument(
@@ -253,6 +275,26 @@ def given_fields(args: argparse.Namespace, cls) -> dict[str, Any]:
 def config_from_args(args: argparse.Namespace, base: TrainConfig | None = None) -> TrainConfig:
     """The preset (or `base`, e.g. a resumed run's config) with the flags the user gave applied."""
     given = given_fields(args, TrainConfig)
+    if "scenario_overrides" in given:
+        given["scenario_overrides"] = parse_assignments(given["scenario_overrides"], _flag("scenario_overrides"))
     if base is not None:
         return replace(base, **given)
     return preset(args.preset or "paper", **given)
+
+
+def parse_assignments(items, option: str) -> dict[str, Any]:
+    """`["speed=2", "rewards={goal=20}"]` -> `{"speed": 2, "rewards": {"goal": 20}}`: each VALUE is
+    read as a TOML value (a bare word that is not one stays a string)."""
+    import tomllib
+
+    values: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = str(item).partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"{option} {item!r}: must be KEY=VALUE, e.g. speed=2")
+        try:
+            values[key] = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            values[key] = text.strip()
+    return values

@@ -56,12 +56,20 @@ def robot_transitions(data):
     return new({ROBOT: new(now, batch_size=shape, device=device), "next": nested}, batch_size=shape, device=device)
 
 
-def make_scenario(cfg: TrainConfig, name: str | None = None) -> Scenario:
-    """The training scenario (or `name`) with the config's episode length and world options
-    (action set, collision reading, diagonal sensing if set); the training scenario's walkers are
-    the config's `obstacle_policy` when it names one (its validation episodes then meet them too)."""
+def scenario_overrides(cfg: TrainConfig) -> dict:
+    """What a run changes in every scenario it plays (the training map and the test maps): the
+    config's episode length and world options (action set, collision reading, diagonal sensing if
+    set), then its `scenario_overrides`."""
     overrides = {"max_steps": cfg.max_steps, "actions": cfg.actions, "collision": cfg.collision}
     overrides |= {"diagonals": True} if cfg.diagonals else {}
+    return overrides | cfg.scenario_overrides
+
+
+def make_scenario(cfg: TrainConfig, name: str | None = None) -> Scenario:
+    """The training scenario (or `name`) with `scenario_overrides(cfg)`; the training scenario's
+    walkers are the config's `obstacle_policy` when it names one (its validation episodes then meet
+    them too)."""
+    overrides = scenario_overrides(cfg)
     if name is None and cfg.obstacle_policy and not is_import_reference(cfg.obstacle_policy):
         overrides["obstacle_policy"] = cfg.obstacle_policy
     return load_scenario(name or cfg.scenario, **overrides)
