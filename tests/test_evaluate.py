@@ -3,6 +3,7 @@
 import csv
 import json
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,7 @@ from marl_nav import core
 from marl_nav.evaluation import (
     EVAL_SEED_BASE,
     Cell,
+    CellSpec,
     Episodes,
     cell_specs,
     eval_seeds,
@@ -150,6 +152,27 @@ def test_worker_pool_equals_in_process():
         np.testing.assert_array_equal(a.episodes.seeds, b.episodes.seeds)
         np.testing.assert_array_equal(a.episodes.outcome, b.episodes.outcome)
         np.testing.assert_array_equal(a.episodes.steps, b.episodes.steps)
+
+
+@dataclass(frozen=True)
+class _Constant:
+    """A planner factory named "constant" whose planner always takes `action`."""
+
+    action: int
+    name = "constant"
+
+    def __call__(self):
+        planner = RandomPlanner()
+        planner.act = lambda observation, state=None: self.action
+        return planner
+
+
+def test_two_factories_of_one_name_are_two_planners():
+    # a worker keeps the planners it built; two runs' networks share a name but not their weights
+    scenario = load_scenario("A")
+    right, up = evaluate([CellSpec(scenario, _Constant(0)), CellSpec(scenario, _Constant(2))], 5, 1, False)
+    assert right.planner == up.planner == "constant"
+    assert not np.array_equal(right.episodes.steps, up.episodes.steps)
 
 
 def _cell(planner, outcome, steps, clearance=None):

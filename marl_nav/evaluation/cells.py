@@ -89,7 +89,9 @@ def _worker_init() -> None:
 
 
 def _run_chunk(spec: CellSpec, seeds: np.ndarray) -> Episodes:
-    key = (planner_label(spec.planner), json.dumps(spec.planner_kwargs, sort_keys=True, default=str))
+    # a factory by its repr, not its label: two factories of one name (two runs' networks) are two planners
+    name = spec.planner if isinstance(spec.planner, str) else repr(spec.planner)
+    key = (name, json.dumps(spec.planner_kwargs, sort_keys=True, default=str))
     planner = _WORKER_PLANNERS.get(key)
     if planner is None:
         planner = _WORKER_PLANNERS[key] = build_planner(spec.planner, spec.planner_kwargs)

@@ -154,7 +154,7 @@ def parse_sweep(text: str, source: str = "<memory>", default_name: str = "sweep"
     evaluation = _evaluation(source, doc["evaluation"], base) if "evaluation" in doc else None
 
     cells = _cells(source, axes, fixed, base)
-    _check_scenarios(source, cells, evaluation)
+    _check_scenarios(source, cells, fixed, evaluation)
     references = _references(cells, evaluation)
     return Sweep(source, name, doc.get("description", ""), axes, fixed, evaluation, cells, references)
 
@@ -197,7 +197,8 @@ def _value(source: str, where: str, key: str, value: Any) -> Any:
         element = type(default[0]) if default else str
         if value and all(type(v) is element or (element is float and type(v) is int) for v in value):
             return tuple(element(v) for v in value)
-        raise SweepError(f"{source}: field {where!r}: must be a non-empty list of {names[element]}s, got {value!r}")
+        plural = {int: "integers", float: "numbers", str: "strings"}[element]
+        raise SweepError(f"{source}: field {where!r}: must be a non-empty list of {plural}, got {value!r}")
     if kind is not None and type(value) is not kind:
         raise SweepError(f"{source}: field {where!r}: must be {names.get(kind, kind.__name__)}, got {value!r}")
     if key == "preset" and value not in PRESETS:
@@ -207,6 +208,8 @@ def _value(source: str, where: str, key: str, value: Any) -> Any:
 
 def _axis_values(source: str, where: str, key: str, value: Any) -> list:
     """An axis: a list of values, one value, or for an integer key a range string such as "0-4,7"."""
+    if key not in _CONFIG_FIELDS and key not in OVERRIDES:
+        raise SweepError(f"{source}: unknown field {where!r}; allowed: {_allowed_keys()}")
     if isinstance(value, str) and _kind(key) is int:
         value = parse_int_ranges(value, f"{source}: field {where!r}")
     elif not isinstance(value, list) or (_kind(key) is tuple and value and not isinstance(value[0], list)):
@@ -344,24 +347,37 @@ def _config(source: str, values: dict, fixed: dict, base: Path) -> TrainConfig:
         return preset(given.get("preset", "paper"), **config)
     except ValueError as err:
         named = re.search(r"config field '(\w+)'", str(err))
-        culprit = where.get(named[1], f"the preset's {named[1]}") if named else "train"
-        cell = ", ".join(f"{k}={v!r}" for k, v in values.items())
-        raise SweepError(f"{source}: field {culprit!r} (cell {cell}): {err}") from None
+        cell = f" (cell {_cell_text(values)})" if values else ""
+        if named and named[1] in where:
+            raise SweepError(f"{source}: field {where[named[1]]!r}{cell}: {err}") from None
+        hint = f"; {named[1]} is the preset's value: set it in [train] or [axes]" if named else ""
+        raise SweepError(f"{source}: fields {', '.join(where.values())}{cell}: {err}{hint}") from None
 
 
-def _check_scenarios(source: str, cells: list[TrainingCell], evaluation: Evaluation | None) -> None:
-    """Load every scenario a cell trains or is evaluated on, with its overrides (cached by content)."""
+def _cell_text(values: dict) -> str:
+    return ", ".join(f"{k}={v!r}" for k, v in values.items())
+
+
+def _check_scenarios(source: str, cells: list[TrainingCell], fixed: dict, evaluation: Evaluation | None) -> None:
+    """Load every scenario a cell trains or is evaluated on, with its overrides (each distinct one once).
+
+    An error names the file's fields that shaped the failing scenario: its name, or the overrides
+    when the scenario loads without them.
+    """
     from marl_nav.rl.factories import scenario_overrides
 
     seen = set()
     for cell in cells:
         overrides = scenario_overrides(cell.config)
-        names = [("train.scenario", cell.config.scenario)]
+        where = {k: f"train.{k}" for k in fixed} | {k: f"axes.{k}" for k in cell.axes}
+        shaping = [where[k] for k in where if k not in _CONFIG_FIELDS or k in ("max_steps", "diagonals")]
+        names = [(where.get("scenario", "train.scenario"), cell.config.scenario)]
         names += [("evaluation.scenarios", s) for s in (evaluation.scenarios if evaluation else ())]
         names += [
-            ("train.eval_scenarios", s) for s in (cell.config.eval_scenarios if cell.config.eval_episodes else ())
+            (where.get("eval_scenarios", "train.eval_scenarios"), s)
+            for s in (cell.config.eval_scenarios if cell.config.eval_episodes else ())
         ]
-        for where, name in names:
+        for origin, name in names:
             key = (name, json.dumps(overrides, sort_keys=True))
             if key in seen:
                 continue
@@ -369,8 +385,14 @@ def _check_scenarios(source: str, cells: list[TrainingCell], evaluation: Evaluat
             try:
                 load_scenario(name, **overrides)
             except ScenarioError as err:
-                axis = "axes.scenario" if where == "train.scenario" and "scenario" in cell.axes else where
-                raise SweepError(f"{source}: field {axis!r}: {err}") from None
+                try:
+                    load_scenario(name)
+                    culprits = shaping or [origin]  # it loads as it is: the overrides broke it
+                except ScenarioError:
+                    culprits = [origin]
+                label = "field" if len(culprits) == 1 else "fields"
+                cell_text = f" (cell {_cell_text(cell.axes)})" if cell.axes else ""
+                raise SweepError(f"{source}: {label} {', '.join(map(repr, culprits))}{cell_text}: {err}") from None
 
 
 def _references(cells: list[TrainingCell], evaluation: Evaluation | None) -> list[ReferenceCell]:
