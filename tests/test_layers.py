@@ -80,9 +80,12 @@ def test_no_import_circle(imports):
         # the simulation core is pure: no torch, PettingZoo or Gymnasium, nothing built on top of it
         ("marl_nav.core", ["torch", "pettingzoo", "gymnasium", "tensordict", "torchrl", "marl_nav.policies"]),
         # a planner never depends on the harness that evaluates it, nor on the training loop
-        ("marl_nav.policies", ["marl_nav.evaluation", "marl_nav.rl", "marl_nav.commands"]),
-        # the harness does not reach into training or the CLI
-        ("marl_nav.evaluation", ["marl_nav.rl", "marl_nav.commands"]),
+        ("marl_nav.policies", ["marl_nav.evaluation", "marl_nav.rl", "marl_nav.sweep", "marl_nav.commands"]),
+        # the harness does not reach into training, sweeps or the CLI
+        ("marl_nav.evaluation", ["marl_nav.rl", "marl_nav.sweep", "marl_nav.commands"]),
+        # training knows nothing of the sweeps that run it; sweeps sit below the CLI
+        ("marl_nav.rl", ["marl_nav.sweep", "marl_nav.commands"]),
+        ("marl_nav.sweep", ["marl_nav.commands"]),
     ],
 )
 def test_layer_imports_only_downwards(imports, layer, forbidden):

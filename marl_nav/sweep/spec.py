@@ -168,6 +168,11 @@ def _allowed_keys() -> str:
     return f"a TrainConfig field ({', '.join(_CONFIG_FIELDS)}) or a scenario override ({', '.join(scenario)})"
 
 
+def _check_key(source: str, where: str, key: str) -> None:
+    if key not in _CONFIG_FIELDS and key not in OVERRIDES:
+        raise SweepError(f"{source}: unknown field {where!r}; allowed: {_allowed_keys()}")
+
+
 def _kind(key: str) -> type | None:
     """The Python type a key's values must have (None: checked by the scenario loader)."""
     if key in _CONFIG_FIELDS:
@@ -179,8 +184,7 @@ def _kind(key: str) -> type | None:
 
 def _value(source: str, where: str, key: str, value: Any) -> Any:
     """One value of `key`, type-checked (lists become tuples for tuple fields)."""
-    if key not in _CONFIG_FIELDS and key not in OVERRIDES:
-        raise SweepError(f"{source}: unknown field {where!r}; allowed: {_allowed_keys()}")
+    _check_key(source, where, key)
     kind = _kind(key)
     names = {
         int: "an integer",
@@ -208,8 +212,7 @@ def _value(source: str, where: str, key: str, value: Any) -> Any:
 
 def _axis_values(source: str, where: str, key: str, value: Any) -> list:
     """An axis: a list of values, one value, or for an integer key a range string such as "0-4,7"."""
-    if key not in _CONFIG_FIELDS and key not in OVERRIDES:
-        raise SweepError(f"{source}: unknown field {where!r}; allowed: {_allowed_keys()}")
+    _check_key(source, where, key)
     if isinstance(value, str) and _kind(key) is int:
         value = parse_int_ranges(value, f"{source}: field {where!r}")
     elif not isinstance(value, list) or (_kind(key) is tuple and value and not isinstance(value[0], list)):

@@ -144,10 +144,8 @@ def run_training_cell(out: str, cell: TrainingCell, evaluation: Evaluation | Non
     from marl_nav.rl.factories import scenario_overrides
     from marl_nav.rl.train import EpisodeLog, train
 
-    folder = cell_folder(out, cell)
-    identity = cell_identity(cell, evaluation)
-    done = finished(folder, CELL_RECORD, identity)
-    if done is not None:
+    folder, identity = cell_folder(out, cell), cell_identity(cell, evaluation)
+    if (done := finished(folder, CELL_RECORD, identity)) is not None:
         return done
     folder.mkdir(parents=True, exist_ok=True)
     resume = (folder / CHECKPOINT).is_file()
@@ -175,10 +173,8 @@ def run_training_cell(out: str, cell: TrainingCell, evaluation: Evaluation | Non
 
 def run_reference(out: str, reference: ReferenceCell, evaluation: Evaluation) -> dict:
     """Evaluate a registered planner beside the cells it serves; write reference.json."""
-    folder = reference_folder(out, reference)
-    identity = reference_identity(reference, evaluation)
-    done = finished(folder, REFERENCE_RECORD, identity)
-    if done is not None:
+    folder, identity = reference_folder(out, reference), reference_identity(reference, evaluation)
+    if (done := finished(folder, REFERENCE_RECORD, identity)) is not None:
         return done
     folder.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()

@@ -1,5 +1,6 @@
 """Sweep files: the grid they describe, and a one-line error naming the file and field for each kind of mistake."""
 
+import json
 import subprocess
 import sys
 
@@ -146,3 +147,30 @@ def test_dry_run_lists_the_cells(capsys):
     out = capsys.readouterr().out
     assert "cell seed-2_speed-2: seed=2, speed=2" in out
     assert out.strip().endswith("6 trainings, 2 references -> runs/tiny")
+
+
+def test_the_shipped_example_sweeps_parse():
+    ps = load_sweep(EXAMPLES / "presets-speeds.toml")
+    assert len(ps.cells) == len(ps.axes["preset"]) * 5 * 2
+    assert {r.planner for r in ps.references} == {"astar", "dwa"}
+
+
+def test_scenario_overrides_reach_the_training_scenario_and_the_train_flags():
+    import argparse
+
+    from marl_nav.rl import factories as F
+    from marl_nav.rl.config import TrainConfig, add_config_arguments, config_from_args
+
+    parser = argparse.ArgumentParser()
+    add_config_arguments(parser)
+    args = parser.parse_args(["--scenario-overrides", "speed=3", "rewards={goal = 20}", "--max-steps", "50"])
+    cfg = config_from_args(args)
+    assert cfg.scenario_overrides == {"speed": 3, "rewards": {"goal": 20}}
+    assert TrainConfig.from_dict(json.loads(cfg.to_json())) == cfg
+    trained, tested = F.make_scenario(cfg), F.make_scenario(cfg, "A")
+    assert (trained.speed, trained.max_steps, trained.rewards.goal) == (3, 50, 20.0)
+    assert (tested.speed, tested.rewards.goal, tested.rewards.collision) == (3, 20.0, -5.0)
+    with pytest.raises(ValueError, match="'max_steps' is a config field of its own"):
+        TrainConfig(scenario_overrides={"max_steps": 5})
+    with pytest.raises(ValueError, match="--scenario-overrides 'speed': must be KEY=VALUE"):
+        config_from_args(parser.parse_args(["--scenario-overrides", "speed"]))
