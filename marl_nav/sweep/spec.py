@@ -164,7 +164,7 @@ def parse_sweep(text: str, source: str = "<memory>", default_name: str = "sweep"
 
 
 def _allowed_keys() -> str:
-    scenario = [k for k in OVERRIDES if k not in _CONFIG_FIELDS]
+    scenario = sorted(OVERRIDES - set(_CONFIG_FIELDS))
     return f"a TrainConfig field ({', '.join(_CONFIG_FIELDS)}) or a scenario override ({', '.join(scenario)})"
 
 
