@@ -94,6 +94,11 @@ def load_model(path: str | Path) -> nn.Module:
     obj = torch_load(path, "model file")
     if obj.get("format") == CHECKPOINT_FORMAT:
         obj = obj.get("model", {})
+    return model_from_payload(obj, path)
+
+
+def model_from_payload(obj: dict, path: Path) -> nn.Module:
+    """The MLP (eval mode) of a model payload as `model_payload` makes it; errors name `path`."""
     check_format(obj, path, MODEL_FORMAT, ("obs_dim", "n_actions", "hidden", "state_dict"))
     net = q_network(obj["obs_dim"], obj["n_actions"], tuple(obj["hidden"]))
     try:

@@ -4,6 +4,8 @@
 marl-nav train --preset paper --seed 0 --out runs/paper-s0     # the paper's protocol
 marl-nav train --preset improved --seed 0 --out runs/improved-s0
 marl-nav train --resume runs/paper-s0                          # continue a killed run
+marl-nav train --preset paper --seeds 0-9 --out runs/paper     # ten seeds in lockstep: runs/paper/seed-S
+marl-nav train --resume runs/paper                             # continue every seed of a killed lockstep run
 ```
 
 Every flag besides --out/--resume/--no-progress is a field of `marl_nav.rl.config.TrainConfig`;
@@ -12,6 +14,7 @@ a preset fills the fields not given.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 
@@ -32,24 +35,104 @@ def add_parser(subparsers) -> None:
         help="continue the run in DIR from its last checkpoint (its config.json; only --episodes, "
         "--checkpoint-every, --eval-*, --threads may change)",
     )
+    p.add_argument(
+        "--seeds",
+        default=None,
+        metavar="SPEC",
+        help="train several seeds in lockstep in one process (lean loop), e.g. 0-9 or 0,3,5-7; "
+        "seed S writes the run folder --out/seed-S",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_config_arguments(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from marl_nav.rl.checkpoint import CHECKPOINT
-    from marl_nav.rl.config import TrainConfig, config_from_args
-    from marl_nav.rl.train import train
+    from marl_nav.models import CHECKPOINT
+    from marl_nav.rl.config import config_from_args
 
     if args.resume:
+        if args.seeds:
+            raise ValueError("--resume continues the seeds of its run directory; --seeds is not allowed with it")
+        lanes = lane_dirs(Path(args.resume))
+        if lanes:
+            out = Path(args.resume)
+            if args.out and Path(args.out) != out:
+                raise ValueError(f"--out {args.out} and --resume {args.resume} name different run directories")
+            return _train_seeds(args, out, [_resumed_config(args, d) for d in lanes], lanes, resume=True)
         out = resume_folder(args, CHECKPOINT)
-        cfg = config_from_args(args, base=TrainConfig.load(out / "config.json"))
-    else:
-        cfg = config_from_args(args)
-        out = Path(args.out or f"runs/{cfg.preset}-s{cfg.seed}")
-    summary = train(cfg, out, resume=bool(args.resume), progress=not args.no_progress)
+        return _train_one(args, out, _resumed_config(args, out), resume=True)
+    cfg = config_from_args(args)
+    if args.seeds:
+        if args.seed is not None:
+            raise ValueError("--seed and --seeds are exclusive: --seeds 0-9 trains seeds 0..9")
+        seeds = parse_seeds(args.seeds)
+        out = Path(args.out or f"runs/{cfg.preset}")
+        dirs = [out / f"{SEED_DIR}{s}" for s in seeds]
+        return _train_seeds(args, out, [replace(cfg, seed=s) for s in seeds], dirs, resume=False)
+    return _train_one(args, Path(args.out or f"runs/{cfg.preset}-s{cfg.seed}"), cfg, resume=False)
+
+
+SEED_DIR = "seed-"  # the lane folders of a lockstep run: DIR/seed-S
+
+
+def parse_seeds(spec: str) -> list[int]:
+    """'0-9' -> [0..9]; '0,3,5-7' -> [0, 3, 5, 6, 7] (distinct, in the order given)."""
+    seeds: list[int] = []
+    for part in spec.split(","):
+        try:
+            lo, _, hi = part.strip().partition("-")
+            first, last = int(lo), int(hi or lo)
+        except ValueError:
+            raise ValueError(f"--seeds {spec!r}: {part!r} is not a seed or a range a-b of seeds") from None
+        if first < 0 or last < first:
+            raise ValueError(f"--seeds {spec!r}: {part!r} must be a seed >= 0 or a range a-b with a <= b")
+        seeds += [s for s in range(first, last + 1) if s not in seeds]
+    return seeds
+
+
+def lane_dirs(out: Path) -> list[Path]:
+    """The lane folders of a lockstep run directory (empty for a single run's folder)."""
+    from marl_nav.models import CHECKPOINT
+
+    if (out / CHECKPOINT).is_file() or not out.is_dir():
+        return []
+    lanes = [d for d in out.iterdir() if d.name.startswith(SEED_DIR) and (d / "config.json").is_file()]
+    return sorted(lanes, key=lambda d: int(d.name[len(SEED_DIR) :]) if d.name[len(SEED_DIR) :].isdigit() else -1)
+
+
+def _resumed_config(args, out: Path):
+    from marl_nav.models import CHECKPOINT
+    from marl_nav.rl.config import TrainConfig, config_from_args
+
+    if not (out / CHECKPOINT).is_file():
+        raise FileNotFoundError(f"{out / CHECKPOINT}: no checkpoint to resume from")
+    return config_from_args(args, base=TrainConfig.load(out / "config.json"))
+
+
+def _train_one(args, out: Path, cfg, resume: bool) -> int:
+    from marl_nav.rl.train import train
+
+    summary = train(cfg, out, resume=resume, progress=not args.no_progress)
     print(f"run directory: {out}")
+    _report(out, summary)
+    return 0
+
+
+def _train_seeds(args, out: Path, cfgs, dirs: list[Path], resume: bool) -> int:
+    from marl_nav.rl import paper_loop
+
+    if cfgs[0].loop != "lean":
+        raise ValueError("--seeds trains in lockstep with the lean loop; --loop collector trains one seed per process")
+    summaries = paper_loop.run(cfgs, dirs, resume=resume, progress=not args.no_progress)
+    print(f"run directory: {out} ({len(dirs)} seeds)")
+    for d, summary in zip(dirs, summaries, strict=True):
+        print(f"{d.name}:")
+        _report(d, summary)
+    return 0
+
+
+def _report(out: Path, summary: dict) -> None:
     print(
         f"episodes {summary['episodes']}, env steps {summary['env_steps']}, "
         f"wall {summary['wall_seconds']:.1f} s, success (last 100) {_percent(summary['success_last_100'])}"
@@ -65,7 +148,6 @@ def run(args) -> int:
         for name, r in evaluation.items():
             steps = f"mean steps {r['mean_steps']:.1f}" if r["successes"] else "no success"
             print(f"  greedy on {name} ({label}): {r['successes']}/{r['episodes']} successes, {steps}")
-    return 0
 
 
 def resume_folder(args, checkpoint: str) -> Path:

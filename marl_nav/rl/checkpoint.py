@@ -29,13 +29,22 @@ from marl_nav.models import (
     CheckpointError,
     atomic_torch_save,
     check_format,
+    model_from_payload,
     model_payload,
     torch_load,
 )
 from marl_nav.rl.config import TrainConfig
 
 # Fields a resumed run may change; any other difference makes the checkpoint a mismatch.
-RESUMABLE_CHANGES = {"episodes", "max_env_steps", "checkpoint_every", "eval_episodes", "eval_scenarios", "threads"}
+RESUMABLE_CHANGES = {
+    "episodes",
+    "max_env_steps",
+    "checkpoint_every",
+    "eval_episodes",
+    "eval_scenarios",
+    "threads",
+    "logger",
+}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -115,20 +124,28 @@ def save_checkpoint(
 
 
 def load_checkpoint(path: str | Path, cfg: TrainConfig) -> dict:
-    """Read and check a checkpoint.pt against the config of the run resuming it."""
+    """Read and check a checkpoint.pt (of either loop) against the config of the run resuming it."""
     path = Path(path)
     state = torch_load(path, "checkpoint")
-    check_format(
-        state,
-        path,
-        CHECKPOINT_FORMAT,
-        ("config", "epsilon", "counters", "loss_module", "optimizer", "replay_buffer", "rng", "model"),
+    check_format(state, path, CHECKPOINT_FORMAT, ("config", "counters"))
+    loop = state.get("loop", "collector")
+    if loop != cfg.loop:
+        raise CheckpointError(f"{path}: written by the {loop} loop, the config asks for the {cfg.loop} loop")
+    required = LANE_KEYS if loop == "lean" else COLLECTOR_KEYS
+    missing = [k for k in required if k not in state]
+    if missing:
+        raise CheckpointError(f"{path}: missing entries {', '.join(missing)}")
+    counters = {"episode", "env_steps", "updates", "update_credit"} | (
+        {"env_episodes"} if loop == "collector" else set()
     )
-    missing = {"episode", "env_steps", "updates", "update_credit", "env_episodes"} - set(state["counters"])
+    missing = counters - set(state["counters"])
     if missing:
         raise CheckpointError(f"{path}: counters lack {', '.join(sorted(missing))} (written by an older version?)")
     check_config(state, path, cfg, RESUMABLE_CHANGES)
     return state
+
+
+COLLECTOR_KEYS = ("config", "epsilon", "counters", "loss_module", "optimizer", "replay_buffer", "rng", "model")
 
 
 def check_config(state: dict, path: Path, cfg, resumable: set[str]) -> None:
@@ -155,3 +172,109 @@ def restore_rng(state: dict) -> None:
     torch.set_rng_state(state["rng"]["torch"])
     name, keys, *rest = state["rng"]["numpy"]
     np.random.set_state((name, keys.numpy().astype(np.uint32), *rest))
+
+
+# ---------------------------------------------------------------------------------------------
+# the lean loop's lanes (marl_nav.rl.paper_loop): one checkpoint.pt per lane folder
+
+LANE_KEYS = ("config", "loop", "counters", "epsilon", "model", "optimizer", "replay", "rng", "env", "episode")
+
+
+def save_lane_checkpoint(lane, i, q_net, optimizer, storage, cursor, envs, wall_seconds) -> None:
+    """Write lane i's checkpoint.pt and model.pt into its folder, each atomically.
+
+    It holds what a single run of that seed needs to continue: its network and its slice of the
+    Adam state (step count, moments), its replay column with the shared write cursor, its
+    generator, its env (the core state of its running episode and how many episodes its seed
+    chain has started), its running episode's sums, its log position and selection state.
+    """
+    params = list(q_net.parameters())
+    moments = {"step": None, "exp_avg": [], "exp_avg_sq": []}
+    for p in params:
+        st = optimizer.state.get(p)
+        if st:
+            moments["step"] = float(st["step"])
+            moments["exp_avg"].append(st["exp_avg"][i].clone())
+            moments["exp_avg_sq"].append(st["exp_avg_sq"][i].clone())
+    n = len(storage)
+    column = storage.get(slice(0, n))[:, i].to_dict() if n else {}
+    env_state = {f: torch.from_numpy(np.array(getattr(envs.state, f)[i])) for f in _STATE_FIELDS}
+    env_state["key"] = env_state["key"].view(torch.int64)  # uint64 as its bits
+    counters = dict(lane.counters)
+    state = {
+        "format": CHECKPOINT_FORMAT,
+        "version": VERSION,
+        "loop": "lean",
+        "config": lane.cfg.to_json(),
+        "finished": lane.finished(),
+        "epsilon": float(lane.epsilon),
+        "counters": counters,
+        "wall_seconds": float(wall_seconds),
+        "model": model_payload(q_net.lane(i)),
+        "optimizer": moments,
+        "replay": {"len": n, "cursor": int(cursor), "data": column},
+        "rng": lane.generator.get_state(),
+        "env": {"state": env_state, "started": int(envs.chains.started[i])},
+        "episode": {
+            "return": float(lane.ep_return),
+            "steps": int(lane.ep_steps),
+            "loss_start": [float(lane.ep_loss_start[0]), int(lane.ep_loss_start[1])],
+            "loss": [float(lane.loss_sum), int(lane.loss_count)],
+        },
+        "timeline": list(lane.timeline),
+        "selection": lane.selection.state_dict(),
+    }
+    atomic_torch_save(state, lane.out / CHECKPOINT)
+    atomic_torch_save(state["model"], lane.out / MODEL)
+
+
+_STATE_FIELDS = ("walls", "goal", "robot", "obstacles", "key", "t")
+
+
+def restore_lanes(states, lanes, q_net, optimizer, storage, scenarios, obstacle_policy):
+    """Load every lane's checkpoint into the stacked network, the Adam state, the replay storage
+    and the lanes' bookkeeping; returns their envs, continuing each lane's running episode."""
+    from marl_nav.rl.env import LaneEnvs
+    from marl_nav.rl.runlog import EpisodeLog
+
+    steps = {s["counters"]["env_steps"] for s in states}
+    if len(steps) != 1:
+        raise CheckpointError(f"lanes checkpointed at different env steps {sorted(steps)} cannot run in lockstep")
+    for i, (state, lane) in enumerate(zip(states, lanes, strict=True)):
+        q_net.set_lane(i, model_from_payload(state["model"], lane.out / CHECKPOINT))
+        lane.counters = dict(state["counters"])
+        lane.epsilon = float(state["epsilon"])
+        lane.generator.set_state(state["rng"])
+        episode = state["episode"]
+        lane.ep_return, lane.ep_steps = episode["return"], episode["steps"]
+        lane.ep_loss_start = (episode["loss_start"][0], episode["loss_start"][1])
+        lane.loss_sum, lane.loss_count = episode["loss"][0], episode["loss"][1]
+        lane.wall_before = float(state["wall_seconds"])
+        lane.timeline = [list(t) for t in state.get("timeline", [])]
+        lane.log.rows = EpisodeLog.read(lane.out / "log.csv")[: lane.counters["episode"]]
+    # Adam: one step count for all lanes (they update together), stacked moments
+    params = list(q_net.parameters())
+    moments = [s["optimizer"] for s in states]
+    if moments[0]["step"] is not None:
+        for j, p in enumerate(params):
+            optimizer.state[p] = {
+                "step": torch.tensor(moments[0]["step"], dtype=torch.float32),
+                "exp_avg": torch.stack([m["exp_avg"][j] for m in moments]),
+                "exp_avg_sq": torch.stack([m["exp_avg_sq"][j] for m in moments]),
+            }
+    n = states[0]["replay"]["len"]
+    if n:
+        columns = [TensorDict(s["replay"]["data"], batch_size=[n]) for s in states]
+        storage.set(torch.arange(n), torch.stack(columns, 1))
+    env_states = [s["env"]["state"] for s in states]
+    fields = {f: np.stack([e[f].numpy() for e in env_states]) for f in _STATE_FIELDS}
+    fields["key"] = fields["key"].view(np.uint64)
+    from marl_nav.core import State
+
+    return LaneEnvs(
+        scenarios,
+        [lane.cfg.seed for lane in lanes],
+        obstacle_policy or None,
+        started=[s["env"]["started"] for s in states],
+        state=State(**fields),
+    )

@@ -27,6 +27,8 @@ from marl_nav.scenario import OVERRIDES
 LOSSES = ("l2", "smooth_l1")
 EPS_SCHEDULES = ("episode", "linear")
 TARGETS = ("none", "hard", "soft")
+LOOPS = ("lean", "collector")
+LOGGERS = ("csv", "tensorboard", "wandb", "none")
 
 
 def _param(default: Any, help: str) -> Any:
@@ -134,6 +136,15 @@ class TrainConfig(JsonConfig):
     )
     select_episodes: int = _param(200, "validation episodes per selection evaluation (seeds 2,000,000 + i)")
     threads: int = _param(1, "torch CPU threads (1: reproducible and fastest for this small MLP)")
+    loop: str = _param(
+        "lean",
+        "'lean': the paper loop stepping the core directly, one or many seeds in lockstep (--seeds);"
+        " 'collector': TorchRL's Collector over NavEnv (every option: n-step, prioritized replay, several envs)",
+    )
+    logger: str = _param(
+        "csv",
+        "TorchRL logger beside log.csv: 'csv', 'tensorboard' or 'wandb' (offline), in <run>/logs; 'none': off",
+    )
     compile: bool = _param(
         True,
         "torch.compile the gradient step (DQNLoss forward and Adam step): about half its CPU cost, after a"
@@ -175,10 +186,10 @@ class TrainConfig(JsonConfig):
             "select_every": (self.select_every >= 0, ">= 0"),
             "select_episodes": (self.select_episodes >= 1, ">= 1"),
             "threads": (self.threads >= 1, ">= 1"),
+            "loop": (self.loop in LOOPS, ", ".join(LOOPS)),
+            "logger": (self.logger in LOGGERS, ", ".join(LOGGERS)),
         }
-        for name, (ok, allowed) in checks.items():
-            if not ok:
-                raise ValueError(f"config field {name!r} = {getattr(self, name)!r} is invalid; allowed: {allowed}")
+        self.refuse_invalid(checks)
         own = {f.name for f in fields(self)}
         for key in self.scenario_overrides:
             if key in own:
@@ -190,6 +201,20 @@ class TrainConfig(JsonConfig):
                 raise ValueError(
                     f"config field 'scenario_overrides': {key!r} is not a scenario override; allowed: {allowed}"
                 )
+        if self.loop == "lean":
+            # what the lean loop implements: the paper's algorithm, with any sizes and rates
+            lean = {"num_envs": 1, "n_step": 1, "prioritized": False, "eps_schedule": "episode", "target": "none"}
+            beyond = [f"{k}={getattr(self, k)!r}" for k, v in lean.items() if getattr(self, k) != v]
+            if beyond:
+                raise ValueError(
+                    f"config field 'loop' = 'lean' runs the paper's algorithm; {', '.join(beyond)} need"
+                    " --loop collector"
+                )
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "<dict>") -> TrainConfig:
+        """As `JsonConfig.from_dict`; a config written before the lean loop existed (no `loop`) is a Collector run."""
+        return super().from_dict({"loop": "collector"} | dict(data), source)
 
 
 # The `improved` preset: ours, chosen by the measurements in docs/training.md.
@@ -209,6 +234,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "updates_per_step": 0.25,
         "eps_schedule": "linear",
         "eps_frames": 20_000,
+        "loop": "collector",
     },
 }
 
@@ -242,6 +268,8 @@ def add_config_arguments(
             "eps_schedule": EPS_SCHEDULES,
             "actions": sorted(ACTION_SETS),
             "collision": COLLISION_READINGS,
+            "loop": LOOPS,
+            "logger": LOGGERS,
         }
     for f in fields(cls):
         default = f.default if f.default is not MISSING else f.default_factory()

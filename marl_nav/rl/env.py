@@ -53,6 +53,42 @@ _SEED_BLOCK = 64
 _EPISODE_SEEDS = 2**62  # NavParallelEnv.reset() draws episode seeds in [0, 2**62)
 
 
+class EpisodeSeeds:
+    """The episode-seed chains of several envs, one per first seed: what `NavParallelEnv.reset()` draws.
+
+    Env i's first episode has seed `first[i]`; every later one the seed `int(np_random.integers(2**62))`
+    from `np_random = gymnasium.utils.seeding.np_random(first[i])`. The numbers are drawn a block at a
+    time (the same numbers as one draw per reset). `started[i]` counts the episodes env i began, so
+    `EpisodeSeeds(first, started)` continues a chain where a checkpoint left it.
+    """
+
+    def __init__(self, first, started=None):
+        self.first = np.asarray(first, dtype=np.int64).reshape(-1)
+        n = len(self.first)
+        self._rngs = [seeding.np_random(int(s))[0] for s in self.first]
+        self._block = np.empty((n, _SEED_BLOCK), dtype=np.int64)
+        self._block[:, 0] = self.first
+        for i, rng in enumerate(self._rngs):
+            self._block[i, 1:] = rng.integers(_EPISODE_SEEDS, size=_SEED_BLOCK - 1)
+        self._pos = np.zeros(n, dtype=np.int64)  # next unused entry of each row
+        self.started = np.zeros(n, dtype=np.int64)
+        if started is not None:
+            for i, count in enumerate(np.asarray(started, dtype=np.int64).reshape(n)):
+                for _ in range(int(count)):
+                    self.next(np.array([i]))
+
+    def next(self, idx: np.ndarray) -> np.ndarray:
+        """The seeds of the next episode of envs `idx` (distinct indices), each from its own chain."""
+        spent = idx[self._pos[idx] == _SEED_BLOCK]
+        for i in spent:  # rare: once every _SEED_BLOCK episodes of an env
+            self._block[i] = self._rngs[i].integers(_EPISODE_SEEDS, size=_SEED_BLOCK)
+            self._pos[i] = 0
+        seeds = self._block[idx, self._pos[idx]]
+        self._pos[idx] += 1
+        self.started[idx] += 1
+        return seeds
+
+
 class NavEnv(EnvBase):
     """B navigation environments stepped together, in the layout of `PettingZooWrapper`.
 
@@ -173,14 +209,7 @@ class NavEnv(EnvBase):
         self.seed = chain[0]
         self.env_seeds = np.array(chain[: self.n_envs], dtype=np.int64)  # first episode of each env
         self._next_seed = chain[self.n_envs]  # what a further env created alongside would get
-        self._rngs = [seeding.np_random(int(s))[0] for s in self.env_seeds]
-        # Each env's coming episode seeds, drawn from its generator a block at a time (the same
-        # numbers as one draw per reset, which is what NavParallelEnv.reset() does).
-        self._seed_block = np.empty((self.n_envs, _SEED_BLOCK), dtype=np.int64)
-        self._seed_block[:, 0] = self.env_seeds
-        for i, rng in enumerate(self._rngs):
-            self._seed_block[i, 1:] = rng.integers(_EPISODE_SEEDS, size=_SEED_BLOCK - 1)
-        self._seed_pos = np.zeros(self.n_envs, dtype=np.int64)  # next unused entry of each row
+        self._chains = EpisodeSeeds(self.env_seeds)
 
     def set_seed(self, seed: int | None = None, static_seed: bool = False) -> int | None:
         """Seeds env 0 with `seed` and env i + 1 with `seed_generator(seed of env i)`.
@@ -195,13 +224,7 @@ class NavEnv(EnvBase):
 
     def _episode_seeds(self, idx: np.ndarray) -> np.ndarray:
         """The seeds of the next episode of envs `idx`, each from its own chain."""
-        spent = idx[self._seed_pos[idx] == _SEED_BLOCK]
-        for i in spent:  # rare: once every _SEED_BLOCK episodes of an env
-            self._seed_block[i] = self._rngs[i].integers(_EPISODE_SEEDS, size=_SEED_BLOCK)
-            self._seed_pos[i] = 0
-        seeds = self._seed_block[idx, self._seed_pos[idx]]
-        self._seed_pos[idx] += 1
-        return seeds
+        return self._chains.next(idx)
 
     # ------------------------------------------------------------------------------------------
     # reset and step
@@ -359,3 +382,68 @@ def _done_spec(shape, device) -> Composite:
 
 def _obstacle_policy(policy: str | ObstaclePolicy) -> ObstaclePolicy:
     return obstacle_policy(policy)
+
+
+class LaneEnvs:
+    """N environments in one core `State`, stepped directly: the env of the lean paper loop.
+
+    No TensorDict and no spec checks on the hot path: `step` is one `core.step` and one
+    `core.observe` for all lanes, with the obstacles driven by a numpy `ObstaclePolicy`. Lane i
+    plays the episodes `NavEnv(scenarios[i], batch_size=[1], seed=seeds[i])` plays (the same
+    `EpisodeSeeds` chain), so for the same actions it produces the same transitions
+    (tests/rl/test_paper_loop.py). The scenarios may differ in layout but must share their
+    `Params` (grid size, obstacle count, speed, rewards).
+
+    `robot_obs` (N, 8) is the observation each lane acts on. After `step`, lanes whose episode
+    ended keep their terminal observation until `reset(lanes)` starts their next episode.
+    """
+
+    def __init__(
+        self,
+        scenarios: list[Scenario],
+        seeds,
+        obstacle_policy: str | ObstaclePolicy | None = None,
+        started=None,
+        state: core.State | None = None,
+    ):
+        self.scenarios = list(scenarios)
+        self.params = self.scenarios[0].params()
+        for sc in self.scenarios[1:]:
+            if sc.params() != self.params:
+                raise ValueError(
+                    f"LaneEnvs: scenario {sc.name!r} has other parameters than {self.scenarios[0].name!r};"
+                    " lanes must share grid size, obstacle count, speed and rewards"
+                )
+        self.n = len(self.scenarios)
+        self.drive = _obstacle_policy(obstacle_policy or self.scenarios[0].obstacle_policy)
+        self.chains = EpisodeSeeds(seeds, started)
+        if len(self.chains.first) != self.n:
+            raise ValueError(f"LaneEnvs: {len(self.chains.first)} seeds for {self.n} scenarios")
+        self.state = self._initial(np.arange(self.n)) if state is None else state
+        self.robot_obs, self.obstacle_obs = core.observe(self.params, self.state)
+
+    def _initial(self, lanes: np.ndarray) -> core.State:
+        seeds = self.chains.next(lanes)
+        if all(self.scenarios[i] is self.scenarios[lanes[0]] for i in lanes):
+            return self.scenarios[lanes[0]].initial_state(seeds)
+        return core.concat_states(
+            [self.scenarios[i].initial_state(s) for i, s in zip(lanes.tolist(), seeds.tolist(), strict=True)]
+        )
+
+    def step(self, action: np.ndarray) -> core.StepResult:
+        """Every lane moves once (actions (N,) in 0..3); returns the core's StepResult."""
+        result = core.step(self.params, self.state, action, self.drive(self.obstacle_obs))
+        self.robot_obs, self.obstacle_obs = core.observe(self.params, self.state)
+        return result
+
+    def reset(self, lanes: np.ndarray) -> None:
+        """Start the next episode of `lanes` (from each lane's seed chain)."""
+        if not len(lanes):
+            return
+        mask = np.zeros(self.n, dtype=bool)
+        mask[lanes] = True
+        fresh = self._initial(np.flatnonzero(mask))
+        core.assign(self.state, mask, fresh)
+        robot, obstacles = core.observe(self.params, fresh)
+        self.robot_obs, self.obstacle_obs = self.robot_obs.copy(), self.obstacle_obs.copy()
+        self.robot_obs[mask], self.obstacle_obs[mask] = robot, obstacles

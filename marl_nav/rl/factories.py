@@ -8,14 +8,20 @@ sequence through a scripted `TensorDictModule` reading ("obstacle", "observation
 
 from __future__ import annotations
 
+import importlib
 import logging
+import math
+import os
 import warnings
+from pathlib import Path
 
+import numpy as np
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.data import (
+    Categorical,
     Composite,
     LazyTensorStorage,
     TensorDictPrioritizedReplayBuffer,
@@ -25,10 +31,11 @@ from torchrl.envs import MultiStepTransform
 from torchrl.modules import MLP, EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
+from marl_nav import core
 from marl_nav.models import q_network
 from marl_nav.policies import obstacle_policy
 from marl_nav.rl.config import TrainConfig
-from marl_nav.rl.modules import direct_writes, is_import_reference, obstacle_module
+from marl_nav.rl.modules import StackedMLP, direct_writes, is_import_reference, obstacle_module
 from marl_nav.scenario import Scenario, load_scenario
 
 ROBOT, OBSTACLE = "robot", "obstacle"
@@ -93,7 +100,11 @@ def make_model(cfg: TrainConfig, env) -> QValueActor:
     full = env.full_action_spec
     spec = Composite({ROBOT: Composite(action=full[ACTION], shape=full[ROBOT].shape)}, shape=full.shape)
     obs_dim = env.full_observation_spec[OBS].shape[-1]
-    net = make_q_network(cfg, obs_dim, spec[ACTION].space.n)
+    return q_value_actor(make_q_network(cfg, obs_dim, spec[ACTION].space.n), spec)
+
+
+def q_value_actor(net, spec: Composite) -> QValueActor:
+    """A greedy QValueActor of `net` on the robot's nested keys (`spec`: the robot's action spec)."""
     return QValueActor(
         net,
         in_keys=[OBS],
@@ -151,15 +162,17 @@ class EpsilonSchedule:
         return self.value
 
 
-def make_loss(cfg: TrainConfig, actor: QValueActor) -> DQNLoss:
+def make_loss(cfg: TrainConfig, actor: QValueActor, reduction: str = "mean") -> DQNLoss:
     """DQNLoss on the robot's nested keys. `target='none'` is the paper's eq. 8 (delay_value=False:
-    the Bellman target is computed from the same network, without gradient)."""
+    the Bellman target is computed from the same network, without gradient). `reduction="none"`
+    (the lean loop's lanes) returns the loss of every sampled transition."""
     loss = DQNLoss(
         actor,
         loss_function=cfg.loss,
         delay_value=cfg.target != "none",
         double_dqn=cfg.double_dqn,
         action_space="categorical",
+        reduction=reduction,
     )
     loss.set_keys(
         action=ACTION,
@@ -272,8 +285,12 @@ def _quiet_compile_logs() -> None:
             logger.addFilter(_DropMessage(prefix))
 
 
-def make_update(cfg: TrainConfig, loss: DQNLoss, optimizer: torch.optim.Optimizer):
+def make_update(cfg: TrainConfig, loss: DQNLoss, optimizer: torch.optim.Optimizer, per_lane: bool = False):
     """One gradient step on a sampled mini-batch: DQNLoss, backward, Adam step; returns the loss (0-dim).
+
+    With `per_lane` (the lean loop: a [batch, N] sample and `reduction="none"`), the loss minimized
+    is the sum over lanes of each lane's batch mean, so lane i's gradient is that of its own mean
+    TD loss, and the step returns the N lane losses.
 
     With `cfg.compile`, the loss module's forward and the optimizer's step are `torch.compile`d
     apart (backward runs the graph AOTAutograd derived from the compiled forward). Compiling
@@ -298,6 +315,13 @@ def make_update(cfg: TrainConfig, loss: DQNLoss, optimizer: torch.optim.Optimize
     def update(sample):
         optimizer.zero_grad(set_to_none=True)
         value = loss_call(sample)["loss"]
+        if per_lane:
+            # each lane's mean over a contiguous row of its batch: the same summation order
+            # whatever the number of lanes (a mean over dim 0 of [batch, N] sums in another order)
+            lanes = value.transpose(0, 1).contiguous().mean(-1)
+            lanes.sum().backward()
+            optimizer_step()
+            return lanes.detach()
         value.backward()
         optimizer_step()
         return value.detach()
@@ -427,3 +451,132 @@ def make_rollout_collector(env, policy, cfg, total_frames: int | None = None) ->
         total_frames=total_frames or cfg.frames,
         auto_register_policy_transforms=False,
     )
+
+
+# the lean paper loop's parts (marl_nav.rl.paper_loop): N lanes, one per seed
+
+
+def make_lane_envs(cfg: TrainConfig, seeds: list[int], scenarios: list[Scenario]):
+    """The lanes' environments in one core State (lane i: the episode chain of NavEnv(seed=seeds[i]))."""
+    from marl_nav.rl.env import LaneEnvs
+
+    return LaneEnvs(scenarios, seeds, cfg.obstacle_policy or None)
+
+
+def make_stacked_q_network(cfg: TrainConfig, seeds: list[int], scenario: Scenario) -> StackedMLP:
+    """The lanes' Q-networks as one StackedMLP; lane i starts from the weights that
+    `torch.manual_seed(seeds[i])` then `make_q_network` give (the global RNG is left as it was)."""
+    params = scenario.params()
+    obs_dim = core.robot_obs_dim(params)
+    nets = []
+    for seed in seeds:
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            nets.append(make_q_network(cfg, obs_dim, params.actions))
+    return StackedMLP(nets)
+
+
+def make_lane_actor(q_net: StackedMLP) -> QValueActor:
+    """The greedy Q-value actor over the lanes: ("robot", "observation") [*, N, 8] -> actions [*, N]."""
+    n, n_actions = q_net.n_lanes, q_net.sizes[-1]
+    return q_value_actor(q_net, lane_action_spec(n, n_actions))
+
+
+def lane_action_spec(n: int, n_actions: int = core.N_ROBOT_ACTIONS) -> Composite:
+    """The robot's action spec over N lanes: ("robot", "action") categorical of shape (N,)."""
+    return Composite({ROBOT: Composite(action=Categorical(n_actions, (n,), dtype=torch.int64), shape=(n,))})
+
+
+def make_lane_storage(cfg: TrainConfig) -> LazyTensorStorage:
+    """The lanes' replay memory: `buffer_size` rows, row t holding every lane's transition of step t."""
+    return LazyTensorStorage(cfg.buffer_size, compilable=True)
+
+
+def lane_transitions(obs, action, next_obs, result) -> TensorDict:
+    """The lanes' transitions of one step as a TensorDict [N], in the layout `robot_transitions`
+    gives a Collector batch: ("robot", "observation") (N, 8), ("robot", "action") (N,),
+    ("next", "robot", "observation" | "reward" | "done" | "terminated") (N, 8) / (N, 1)."""
+    new, cpu = TensorDict._new_unsafe, torch.device("cpu")
+    shape = torch.Size([len(action)])
+    done = result.terminated | result.truncated
+    now = {"observation": torch.from_numpy(obs), "action": torch.from_numpy(np.asarray(action, dtype=np.int64))}
+    later = {
+        "observation": torch.from_numpy(next_obs),
+        "reward": torch.from_numpy(result.reward).view(-1, 1),
+        "done": torch.from_numpy(done).view(-1, 1),
+        "terminated": torch.from_numpy(result.terminated).view(-1, 1),
+    }
+    nested = new({ROBOT: new(later, batch_size=shape, device=cpu)}, batch_size=shape, device=cpu)
+    return new({ROBOT: new(now, batch_size=shape, device=cpu), "next": nested}, batch_size=shape, device=cpu)
+
+
+# ---------------------------------------------------------------------------------------------
+# TorchRL loggers, for every trainer
+
+
+LOGS = "logs"  # the TorchRL logger's folder inside a run directory
+
+
+def make_logger(cfg, out, name: str | None = None):
+    """The TorchRL logger of `cfg.logger` writing into `out`/logs (None for "none").
+
+    csv: `CSVLogger` (logs/<name>/scalars/<scalar>.csv); tensorboard: `TensorboardLogger`
+    (logs/<name>/events.*, so `tensorboard --logdir DIR` shows every run under DIR side by side);
+    wandb: `WandbLogger` in offline mode (logs/wandb/offline-run-*; `wandb sync` uploads it later).
+    `name` defaults to the run folder's name. Tensorboard and wandb are optional packages,
+    imported here only: `pip install "marl-nav[loggers]"`. Any trainer with a `logger` config
+    field calls this (`cfg` needs only `.logger`).
+    """
+    kind = cfg.logger
+    if kind == "none":
+        return None
+    out = Path(out)
+    name = name or out.name
+    logdir = out / LOGS
+    from torchrl.record.loggers import CSVLogger, TensorboardLogger, WandbLogger
+
+    if kind == "csv":
+        return CSVLogger(exp_name=name, log_dir=str(logdir))
+    package = {"tensorboard": "tensorboard", "wandb": "wandb"}[kind]
+    try:
+        importlib.import_module(package)
+    except ImportError:
+        raise ImportError(
+            f'--logger {kind} needs the {package} package: pip install "marl-nav[loggers]" (or pip install {package})'
+        ) from None
+    if kind == "tensorboard":
+        return TensorboardLogger(exp_name=name, log_dir=str(logdir))
+    os.environ.setdefault("WANDB_MODE", "offline")  # never the network: `wandb sync` uploads a run later
+    os.environ.setdefault("WANDB_SILENT", "true")
+    logdir.mkdir(parents=True, exist_ok=True)
+    return WandbLogger(exp_name=name, offline=True, save_dir=str(logdir), project="marl-nav")
+
+
+def log_episode(logger, row: dict, success_100: float) -> None:
+    """One finished training episode's scalars, at step = the episode's number."""
+    if logger is None:
+        return
+    step = int(row["episode"])
+    for key, name in (("return", "return"), ("success", "success"), ("steps", "steps"), ("epsilon", "epsilon")):
+        logger.log_scalar(f"train/{name}", float(row[key]), step=step)
+    logger.log_scalar("train/success_100", float(success_100), step=step)
+    if not math.isnan(row["mean_loss"]):
+        logger.log_scalar("train/mean_loss", float(row["mean_loss"]), step=step)
+    logger.log_scalar("train/env_steps", float(row["env_steps"]), step=step)
+
+
+def log_selection(logger, row: dict) -> None:
+    """One snapshot-selection validation (a row of selection.csv), at step = its episode."""
+    if logger is not None:
+        logger.log_scalar("validation/success", float(row["val_success"]), step=int(row["episode"]))
+
+
+def close_logger(logger) -> None:
+    """Flush and close a logger's files (TensorBoard's writer, W&B's run)."""
+    experiment = getattr(logger, "experiment", None)
+    if experiment is None:
+        return
+    if hasattr(experiment, "close"):
+        experiment.close()
+    elif hasattr(experiment, "finish"):
+        experiment.finish()

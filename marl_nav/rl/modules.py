@@ -19,6 +19,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from torchrl.modules import MLP
 
 from marl_nav.models import ObstacleMLP, sample_submoves, save_obstacle_policy  # noqa: F401 - re-exported
 from marl_nav.models import load_obstacle_policy as load_module
@@ -26,6 +27,77 @@ from marl_nav.policies import OBSTACLE_POLICIES, ObstaclePolicy, obstacle_policy
 from marl_nav.policies.obstacles import MIX_PREFIX
 
 ObstacleSpec = str | Path | ObstaclePolicy | TensorDictModuleBase | torch.nn.Module
+
+
+class StackedMLP(torch.nn.Module):
+    """N independent MLPs, one per lane, as stacked parameters evaluated by one batched matmul per layer.
+
+    Built from N `torchrl.modules.MLP`s of one shape (ReLU between the linear layers, as
+    `marl_nav.models.q_network` makes them): layer j of lane i is `weights[j][i]` (out, in) and
+    `biases[j][i]` (1, out). Input (..., N, in) -> output (..., N, out); lane i reads and writes
+    only its own slice, so the lanes never mix. `lane(i)` gives lane i back as a plain MLP (what
+    model.pt stores), `set_lane(i, mlp)` loads one into it.
+
+    TorchRL's `MultiAgentMLP(share_params=False)` computes the same thing through `torch.vmap`
+    over its parameters' `to_module`, which `torch.compile` does not trace through: its compiled
+    DQN update measured 4.1 CPU ms against 1.0 ms here (`benchmarks/train_throughput.py --floor`).
+    """
+
+    def __init__(self, nets: list[MLP]):
+        super().__init__()
+        layers = [[m for m in net.modules() if isinstance(m, torch.nn.Linear)] for net in nets]
+        if not layers or any(len(lane) != len(layers[0]) for lane in layers):
+            raise ValueError("StackedMLP needs one or more MLPs of the same depth")
+        depth = len(layers[0])
+        self.n_lanes = len(nets)
+        self.sizes = [layers[0][0].in_features] + [layer.out_features for layer in layers[0]]
+        self.weights = torch.nn.ParameterList(
+            torch.nn.Parameter(torch.stack([lane[j].weight.detach() for lane in layers]).clone()) for j in range(depth)
+        )
+        self.biases = torch.nn.ParameterList(
+            torch.nn.Parameter(torch.stack([lane[j].bias.detach()[None] for lane in layers]).clone())
+            for j in range(depth)
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        lead, n = x.shape[:-2], x.shape[-2]
+        h = x.reshape(-1, n, x.shape[-1]).transpose(0, 1)  # (N, batch, in)
+        last = len(self.weights) - 1
+        for j in range(last):
+            h = torch.relu(torch.baddbmm(self.biases[j], h, self.weights[j].transpose(1, 2)))
+        # The output layer's bias enters as one more input row of ones: its gradient is then a
+        # batched matmul like the weights', which sums each lane's batch in the same order
+        # whatever N (a sum over the batch dim of the gradient does not: lanes would differ from
+        # a single run in the last bits).
+        ones = torch.ones_like(h[..., :1])
+        w = torch.cat([self.weights[last].transpose(1, 2), self.biases[last]], 1)  # (N, hidden + 1, out)
+        h = torch.bmm(torch.cat([h, ones], -1), w).transpose(0, 1)
+        return h.reshape(*lead, n, h.shape[-1])
+
+    def lane(self, i: int) -> MLP:
+        """Lane i as a plain MLP (a copy of its weights), in eval mode."""
+        net = MLP(
+            in_features=self.sizes[0],
+            out_features=self.sizes[-1],
+            num_cells=self.sizes[1:-1],
+            activation_class=torch.nn.ReLU,
+        )
+        linears = [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
+        with torch.no_grad():
+            for layer, w, b in zip(linears, self.weights, self.biases, strict=True):
+                layer.weight.copy_(w[i])
+                layer.bias.copy_(b[i, 0])
+        return net.eval()
+
+    def set_lane(self, i: int, net: torch.nn.Module) -> None:
+        """Load the weights of an MLP of the same shape into lane i."""
+        linears = [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
+        if [linears[0].in_features] + [m.out_features for m in linears] != self.sizes:
+            raise ValueError(f"an MLP of sizes {self.sizes} is needed for a lane")
+        with torch.no_grad():
+            for layer, w, b in zip(linears, self.weights, self.biases, strict=True):
+                w[i].copy_(layer.weight)
+                b[i, 0].copy_(layer.bias)
 
 
 class ObstacleModule(TensorDictModuleBase):

@@ -24,10 +24,11 @@ import numpy as np
 import torch
 
 from marl_nav import core
-from marl_nav.evaluation import run_batched_episodes, validation_seeds
+from marl_nav.evaluation import eval_seeds, run_batched_episodes, validation_seeds
 from marl_nav.files import atomic_write_bytes
 from marl_nav.models import BEST_MODEL, atomic_torch_save, model_payload
 from marl_nav.policies.dqn import DQNPlanner
+from marl_nav.rl.config import TrainConfig
 from marl_nav.scenario import Scenario
 
 SELECTION_LOG = "selection.csv"
@@ -119,3 +120,11 @@ class Selection:
             "validation_episodes": int(len(self.seeds)),
             "evaluations": len(self.rows),
         }
+
+
+def evaluate_greedy(q_net: torch.nn.Module, cfg: TrainConfig) -> dict:
+    """Greedy success rate and mean steps of successful episodes on each test map (batched)."""
+    from marl_nav.rl.factories import make_scenario
+
+    seeds = eval_seeds(cfg.eval_episodes)
+    return {name: greedy_summary(q_net, make_scenario(cfg, name), seeds) for name in cfg.eval_scenarios}

@@ -17,8 +17,6 @@ and its validations), fig3_rewards.png, fig4_success.png, summary.json.
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 import time
@@ -34,9 +32,9 @@ from marl_nav.models import BEST_MODEL, load_model
 from marl_nav.rl import checkpoint as ckpt
 from marl_nav.rl import factories as F
 from marl_nav.rl.config import TrainConfig
-from marl_nav.rl.selection import Selection, greedy_summary
+from marl_nav.rl.runlog import EpisodeLog
+from marl_nav.rl.selection import Selection, evaluate_greedy
 
-LOG_COLUMNS = ["episode", "return", "steps", "success", "collision", "timeout", "epsilon", "mean_loss", "env_steps"]
 COLLISIONS = np.array([int(o) for o in core.COLLISIONS])
 
 
@@ -46,43 +44,16 @@ def seed_everything(seed: int, threads: int) -> None:
     torch.set_num_threads(threads)
 
 
-class EpisodeLog:
-    """A CSV of one row per episode (or per batch); rows are buffered and flushed with each
-    checkpoint (atomic rewrite). `columns` default to the robot's `LOG_COLUMNS`."""
-
-    def __init__(self, path: Path, rows: list[dict] | None = None, columns: list[str] | None = None):
-        self.path, self.rows, self.columns = path, rows or [], columns or LOG_COLUMNS
-
-    def add(self, **row) -> None:
-        self.rows.append(row)
-
-    def flush(self) -> None:
-        buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=self.columns, lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(self.rows)
-        atomic_write_bytes(self.path, buf.getvalue().encode())
-
-    @staticmethod
-    def read(path: Path) -> list[dict]:
-        """The rows, each value an int where it is written as one, else a float."""
-        with open(path, newline="") as f:
-            return [{k: _number(v) for k, v in row.items()} for row in csv.DictReader(f)]
-
-
-def _number(text: str) -> int | float:
-    try:
-        return int(text)
-    except ValueError:
-        return float(text)
-
-
 def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True) -> dict:
     """Train per `cfg`, writing into `out`; with `resume`, continue the run saved in `out`.
 
     Returns a summary: episodes, env steps, wall-clock seconds, last-100 success rate, evaluation.
     """
     out = Path(out)
+    if cfg.loop == "lean":  # the paper protocol's lean loop, one lane (marl_nav.rl.paper_loop)
+        from marl_nav.rl import paper_loop
+
+        return paper_loop.run([cfg], [out], resume=resume, progress=progress)[0]
     out.mkdir(parents=True, exist_ok=True)
     seed_everything(cfg.seed, cfg.threads)
 
@@ -102,6 +73,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     multistep = F.make_multistep(cfg)
     schedule = F.EpsilonSchedule(cfg.eps_start, cfg.eps_decay, cfg.eps_min)
     log = EpisodeLog(out / "log.csv")
+    logger = F.make_logger(cfg, out)
     counters = {"episode": 0, "env_steps": 0, "updates": 0, "update_credit": 0.0, "env_episodes": [0] * cfg.num_envs}
     wall_before = 0.0  # seconds spent before a resume
 
@@ -194,7 +166,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
         for i in finished:
             counted = loss_count - ep_loss_start[i, 1]
             success = int(outcome[i] == core.Outcome.SUCCESS)
-            log.add(
+            row = dict(
                 episode=counters["episode"],
                 **{"return": round(float(ep_return[i]), 4)},
                 steps=int(ep_steps[i]),
@@ -205,7 +177,9 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
                 mean_loss=(loss_sum - ep_loss_start[i, 0]) / counted if counted else math.nan,
                 env_steps=counters["env_steps"],
             )
+            log.add(**row)
             recent = (recent + [success])[-100:]
+            F.log_episode(logger, row, float(np.mean(recent)))
             counters["episode"] += 1
             counters["env_episodes"][i] += 1
             if cfg.eps_schedule == "episode":
@@ -217,6 +191,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
                 timeline.append([counters["episode"], counters["env_steps"], round(wall_before + elapsed(), 2)])
             if selection.due(counters["episode"], last=counters["episode"] >= cfg.episodes):
                 selection.evaluate(q_net, cfg, counters["episode"], counters["env_steps"])
+                F.log_selection(logger, selection.rows[-1])
             if counters["episode"] % cfg.checkpoint_every == 0 or counters["episode"] >= cfg.episodes:
                 save_checkpoint()
             if counters["episode"] >= cfg.episodes:
@@ -237,6 +212,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
             break
     bar.close()
     collector.shutdown()
+    F.close_logger(logger)
     wall = wall_before + elapsed()
     cpu = time.process_time() - cpu_start
 
@@ -263,11 +239,3 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     }
     atomic_write_bytes(out / "summary.json", json.dumps(summary, indent=2).encode())
     return summary
-
-
-def evaluate_greedy(q_net: torch.nn.Module, cfg: TrainConfig) -> dict:
-    """Greedy success rate and mean steps of successful episodes on each test map (batched)."""
-    from marl_nav.evaluation import eval_seeds
-
-    seeds = eval_seeds(cfg.eval_episodes)
-    return {name: greedy_summary(q_net, F.make_scenario(cfg, name), seeds) for name in cfg.eval_scenarios}

@@ -47,7 +47,7 @@ def test_resume_continues_the_episode_count_and_the_curve_exactly(room, full_run
     cfg = room_config(room)
     train(replace(cfg, episodes=20), tmp_path, progress=False)  # "killed" after its checkpoint at 20
     state = torch.load(tmp_path / ckpt.CHECKPOINT, weights_only=True)
-    assert state["counters"]["episode"] == 20 and len(state["replay_buffer"]) > 0
+    assert state["counters"]["episode"] == 20 and state["loop"] == "lean" and state["replay"]["len"] > 0
     summary = train(cfg, tmp_path, resume=True, progress=False)
     assert summary["episodes"] == 40
     assert (tmp_path / "log.csv").read_text() == (full_run / "log.csv").read_text()

@@ -481,7 +481,7 @@ def test_replay_writes_equal_their_plain_definition(n_envs):
         warnings.simplefilter("ignore", DeprecationWarning)
         from marl_nav.rl import factories as F
 
-    cfg = preset("paper", scenario="B", num_envs=n_envs)
+    cfg = preset("paper", scenario="B", num_envs=n_envs, loop="collector")
     env = F.make_env(cfg, seed=0)
     policy = F.make_policy(F.make_model(cfg, env), F.make_exploration(cfg, env), F.make_obstacle_module(env.scenario))
     collector = F.make_collector(env, policy, cfg)

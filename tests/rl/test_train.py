@@ -15,7 +15,8 @@ from marl_nav.policies import RandomPlanner
 from marl_nav.policies.dqn import DQNPlanner
 from marl_nav.rl import factories as F
 from marl_nav.rl.config import PRESETS, TrainConfig, preset
-from marl_nav.rl.train import LOG_COLUMNS, train
+from marl_nav.rl.runlog import LOG_COLUMNS
+from marl_nav.rl.train import train
 from marl_nav.scenario import load_scenario
 
 # A 6 x 6 room with one random walker: a policy must learn to go right and up.

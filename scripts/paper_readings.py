@@ -1,0 +1,239 @@
+"""Does a reading of what the paper left unsaid reproduce its results? Cross-seed aggregates of lockstep runs.
+
+A *reading* is one lockstep run directory (`marl-nav train --preset paper --seeds 0-9 --out DIR`)
+trained under one choice of the rules the paper does not state (collision rule, training
+distribution). For each reading this script evaluates every seed's selected weights
+(best_model.pt) greedily on the test maps A-D and on map B at obstacle speeds 1x-6x, on the frozen
+test seeds 1 000 000 + i, and reports:
+
+- per seed: last-100 training success (log.csv) and greedy success per map and speed;
+- across seeds, through `rliable`: the interquartile mean (IQM) and its stratified-bootstrap 95 %
+  interval of last-100 training success and of greedy success on each of A-D (and all four
+  pooled as tasks);
+- the paper's criteria for the *median seed* (the seed whose mean A-D success is the lower
+  median): Fisher's exact test of its counts against Table 1 (10/10, 10/10, 10/10, 9/10) and
+  Table 2 (10, 9, 7, 4, 2, 0 of 10), p >= 0.05 everywhere meaning "consistent"; Table 2 also
+  needs success falling with speed; and its last-100 training success against the paper's 94/100;
+- the `astar-beams` planner (the whole static map, walkers sensed only through the robot's beams:
+  the same information as the DQN) on the same maps and seeds.
+
+    python scripts/paper_readings.py fixed-map --out /work/runs/fixed.toml   # the fixed-map reading's scenario
+    python scripts/paper_readings.py evaluate DIR [DIR ...] --out results/readings   # summary.md + readings.json
+
+Per-seed evaluations are cached in each seed folder (readings_eval.json), so re-running is cheap.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from marl_nav.core import Outcome
+from marl_nav.evaluation import eval_seeds, run_episodes
+from marl_nav.policies.dqn import DQNPlanner
+from marl_nav.policies.registry import make_planner
+from marl_nav.scenario import load_scenario
+from marl_nav.stats import fisher_exact
+
+MAPS = ("A", "B", "C", "D")
+SPEEDS = (1, 2, 3, 4, 5, 6)
+PAPER_TABLE1 = {"A": 10, "B": 10, "C": 10, "D": 9}  # DQL successes of 10
+PAPER_TABLE2 = {1: 10, 2: 9, 3: 7, 4: 4, 5: 2, 6: 0}  # map B (ours; the paper does not name it)
+PAPER_TRAINING = 94  # successes in the last 100 training episodes
+
+
+def read_config(lane: Path) -> dict:
+    return json.loads((lane / "config.json").read_text())
+
+
+def test_scenario(name: str, lane_cfg: dict, **overrides):
+    """A test map under the lane's reading: its collision rule, action set and diagonal sensing."""
+    extra = {"collision": lane_cfg.get("collision", "swept"), "actions": lane_cfg.get("actions", 4)}
+    extra |= {"diagonals": True} if lane_cfg.get("diagonals") else {}
+    return load_scenario(name, **extra, **overrides)
+
+
+def success(scenario, planner, n: int) -> int:
+    return int(np.sum(run_episodes(scenario, planner, eval_seeds(n)).outcome == Outcome.SUCCESS))
+
+
+def evaluate_lane(lane: Path, n: int) -> dict:
+    cache = lane / "readings_eval.json"
+    if cache.is_file():
+        cached = json.loads(cache.read_text())
+        if cached.get("episodes") == n:
+            return cached
+    cfg = read_config(lane)
+    with open(lane / "log.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    planner = DQNPlanner(lane)
+    result = {
+        "seed": cfg["seed"],
+        "episodes": n,
+        "training_last_100": sum(int(r["success"]) for r in rows[-100:]),
+        "maps": {m: success(test_scenario(m, cfg), planner, n) for m in MAPS},
+        "speeds": {str(k): success(test_scenario("B", cfg, speed=k), planner, n) for k in SPEEDS},
+    }
+    cache.write_text(json.dumps(result, indent=2))
+    return result
+
+
+def iqm_intervals(scores: np.ndarray, reps: int = 5000) -> dict:
+    """rliable's IQM with stratified-bootstrap 95 % intervals; scores (seeds, tasks) in [0, 1]."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    def per_task(x: np.ndarray) -> np.ndarray:
+        return np.array([metrics.aggregate_iqm(x[:, j]) for j in range(x.shape[1])] + [metrics.aggregate_iqm(x)])
+
+    point, interval = rly.get_interval_estimates(
+        {"run": scores}, per_task, reps=reps, random_state=np.random.RandomState(0)
+    )
+    return {"iqm": point["run"].tolist(), "low": interval["run"][0].tolist(), "high": interval["run"][1].tolist()}
+
+
+def evaluate_reading(run_dir: Path, n: int) -> dict:
+    lanes = sorted((d for d in run_dir.iterdir() if (d / "best_model.pt").is_file()), key=lambda d: d.name)
+    seeds = [evaluate_lane(lane, n) for lane in lanes]
+    maps = np.array([[s["maps"][m] / n for m in MAPS] for s in seeds])
+    speeds = np.array([[s["speeds"][str(k)] / n for k in SPEEDS] for s in seeds])
+    training = np.array([[s["training_last_100"] / 100] for s in seeds])
+    order = np.argsort(maps.mean(1), kind="stable")
+    median = seeds[int(order[(len(seeds) - 1) // 2])]
+    fisher_maps = {m: fisher_exact(median["maps"][m], n, PAPER_TABLE1[m], 10) for m in MAPS}
+    fisher_speeds = {k: fisher_exact(median["speeds"][str(k)], n, PAPER_TABLE2[k], 10) for k in SPEEDS}
+    falling = all(
+        median["speeds"][str(a)] >= median["speeds"][str(b)] for a, b in zip(SPEEDS, SPEEDS[1:], strict=False)
+    )
+    fisher_training = fisher_exact(median["training_last_100"], 100, PAPER_TRAINING, 100)
+    cfg = read_config(lanes[0])
+    astar = make_planner("astar-beams")
+    reference = {m: success(test_scenario(m, cfg), astar, n) / n for m in MAPS}
+    return {
+        "run": str(run_dir),
+        "scenario": cfg["scenario"],
+        "collision": cfg.get("collision", "swept"),
+        "seeds": [s["seed"] for s in seeds],
+        "per_seed": seeds,
+        "training": iqm_intervals(training),
+        "maps": iqm_intervals(maps),
+        "speeds": iqm_intervals(speeds),
+        "median_seed": median["seed"],
+        "fisher_table1": fisher_maps,
+        "fisher_table2": {str(k): v for k, v in fisher_speeds.items()},
+        "table2_falling": falling,
+        "fisher_training": fisher_training,
+        "table1_consistent": all(p >= 0.05 for p in fisher_maps.values()),
+        "table2_consistent": all(p >= 0.05 for p in fisher_speeds.values()) and falling,
+        "training_consistent": fisher_training >= 0.05,
+        "astar_beams": reference,
+    }
+
+
+def _ci(stats: dict, j: int) -> str:
+    return f"{100 * stats['iqm'][j]:.1f} [{100 * stats['low'][j]:.1f}, {100 * stats['high'][j]:.1f}]"
+
+
+def markdown(readings: list[dict], labels: list[str], n: int) -> str:
+    lines = [
+        f"IQM over seeds with stratified-bootstrap 95 % intervals (rliable), % success; greedy on {n} test"
+        " episodes per map (selected weights).",
+        "",
+        "| reading | seeds | last-100 training | A | B | C | D | A-D pooled | astar-beams A / B / C / D |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for label, r in zip(labels, readings, strict=True):
+        ref = " / ".join(f"{100 * r['astar_beams'][m]:.1f}" for m in MAPS)
+        cells = " | ".join(_ci(r["maps"], j) for j in range(5))
+        lines.append(f"| {label} | {len(r['seeds'])} | {_ci(r['training'], 0)} | {cells} | {ref} |")
+    lines += [
+        "",
+        "The paper's criteria for the median seed (Fisher p against the paper's k/10; consistent = p >= 0.05):",
+        "",
+        "| reading | median seed | Table 1 p: A / B / C / D | Table 1 | Table 2 p: 1x-6x | falling | Table 2 | training p (94/100) | training |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for label, r in zip(labels, readings, strict=True):
+        t1 = " / ".join(f"{r['fisher_table1'][m]:.3f}" for m in MAPS)
+        t2 = " / ".join(f"{r['fisher_table2'][str(k)]:.3f}" for k in SPEEDS)
+
+        def yes(ok: bool) -> str:
+            return "yes" if ok else "**no**"
+
+        lines.append(
+            f"| {label} | {r['median_seed']} | {t1} | {yes(r['table1_consistent'])} | {t2} | {yes(r['table2_falling'])}"
+            f" | {yes(r['table2_consistent'])} | {r['fisher_training']:.3g} | {yes(r['training_consistent'])} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def fixed_map(out: Path, first_seed: int = 2_000_000) -> Path:
+    """A TOML of one `train` layout: the first validation seed whose wall density is 9-11 % (the
+    generator's 0-20 % mid-range), with its 6 walkers at their drawn cells."""
+    train = load_scenario("train")
+    for seed in range(first_seed, first_seed + 1000):
+        state = train.initial_state([seed])
+        walls = state.walls[0]
+        if 0.09 <= walls.mean() <= 0.11:
+            break
+    w, h = walls.shape
+    obstacles = {tuple(o) for o in state.obstacles[0].tolist()}
+    rows = []
+    for y in range(h - 1, -1, -1):
+        cells = []
+        for x in range(w):
+            cell = (x, y)
+            if cell == tuple(state.goal[0].tolist()):
+                cells.append("G")
+            elif cell == tuple(state.robot[0].tolist()):
+                cells.append("S")
+            elif walls[x, y]:
+                cells.append("#")
+            else:
+                cells.append("o" if cell in obstacles else ".")
+        rows.append("".join(cells))
+    text = (
+        f"# One fixed layout of `train` (seed {seed}, {100 * walls.mean():.1f} % walls, 6 random walkers):\n"
+        "# the paper's text read as training on one 15 x 15 map, distinct from the test maps A-D.\n"
+        'name = "train-fixed"\n'
+        f'description = "train layout of seed {seed}: {int(walls.sum())} static cells, 6 random walkers, fixed."\n'
+        "max_steps = 200\nlidar_range = 3\n"
+        'map = """\n' + "\n".join(rows) + '\n"""\n\n[obstacles]\npolicy = "random_walk"\nspeed = 1\n'
+    )
+    out.write_text(text)
+    load_scenario(out)  # validates
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    fm = sub.add_parser("fixed-map", help="write the fixed-map reading's training scenario")
+    fm.add_argument("--out", type=Path, required=True)
+    ev = sub.add_parser("evaluate", help="evaluate lockstep run directories (one per reading)")
+    ev.add_argument("runs", nargs="+", type=Path)
+    ev.add_argument("--labels", nargs="+", default=None, help="one label per run (default: the folder names)")
+    ev.add_argument("--episodes", type=int, default=1000, help="test episodes per map and speed (default 1000)")
+    ev.add_argument("--out", type=Path, required=True, help="folder for summary.md and readings.json")
+    args = parser.parse_args(argv)
+    if args.command == "fixed-map":
+        print(fixed_map(args.out))
+        return 0
+    labels = args.labels or [r.name for r in args.runs]
+    if len(labels) != len(args.runs):
+        raise SystemExit(f"--labels: {len(labels)} labels for {len(args.runs)} runs")
+    readings = [evaluate_reading(r, args.episodes) for r in args.runs]
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "readings.json").write_text(json.dumps(dict(zip(labels, readings, strict=True)), indent=2))
+    text = markdown(readings, labels, args.episodes)
+    (args.out / "summary.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
