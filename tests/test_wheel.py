@@ -46,8 +46,10 @@ def venv(tmp_path_factory, wheel) -> Path:
     _run([sys.executable, "-m", "venv", str(root)])
     python = root / "bin" / "python"
     purelib = _run([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"]).stdout.strip()
-    # the dependencies (torch, torchrl, ...) from this environment, as a plain path entry after the venv's own
-    Path(purelib, "_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    # the dependencies (torch, torchrl, ...) from this environment: its site directories as plain path
+    # entries after the venv's own (every one of them: an environment may itself chain to another's)
+    sites = [p for p in sys.path if p.rstrip("/").endswith("site-packages")] or [sysconfig.get_paths()["purelib"]]
+    Path(purelib, "_deps.pth").write_text("".join(f"{p}\n" for p in sites))
     _run([python, "-m", "pip", "install", "--no-deps", "--no-index", "-q", str(wheel)])
     return root
 
