@@ -61,9 +61,10 @@ class ObstacleParallelEnv(NavParallelEnv):
         render_mode: str | None = None,
         **overrides,
     ):
-        super().__init__(scenario, render_mode=render_mode, **overrides)
-        self.objective = objective(objective_)
         self.driver = RobotDriver(robot, 1, **(robot_args or {}))
+        # the robot's own settings (a learned planner's observation and actions), unless overridden
+        super().__init__(scenario, render_mode=render_mode, **(self.driver.scenario_overrides | overrides))
+        self.objective = objective(objective_)
         self.possible_agents = list(self.obstacle_names)
         dim = core.obstacle_obs_dim(self.sim.params) + self.objective.extra_obs_dim
         box = spaces.Box(-1.0, 1.0, (dim,), np.float32)

@@ -37,6 +37,12 @@ class RobotDriver:
         self.copies = None if self.batched else [copy.deepcopy(planner) for _ in range(n_envs)]
         self._checked = False
 
+    @property
+    def scenario_overrides(self) -> dict:
+        """The scenario settings the planner plays with (a learned planner's observation and action
+        set, `scenario_overrides` of the planner), {} for a planner that adapts to any."""
+        return dict(getattr(self.planner, "scenario_overrides", None) or {})
+
     def reset(self, scenario, state, seeds: np.ndarray, idx: np.ndarray) -> None:
         """Envs `idx` of the batch `state` start the episodes of `seeds` (one per index)."""
         if self.batched:

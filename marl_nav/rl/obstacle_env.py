@@ -60,10 +60,14 @@ class ObstacleEnv(NavEnv):
         **overrides,
     ):
         self.objective = objective(objective_)  # read by _make_specs, which NavEnv's __init__ calls
+        shape = [batch_size] if isinstance(batch_size, int) else list(batch_size)
+        driver = RobotDriver(robot, int(np.prod(shape)) if shape else 1, **(robot_args or {}))
+        # the robot's own settings (a learned planner's observation and actions), unless overridden
+        overrides = driver.scenario_overrides | overrides
         super().__init__(scenario, batch_size, seed, device, None, categorical_actions, **overrides)
         if self.n_obstacles == 0:
             raise ValueError(f"ObstacleEnv: scenario {self.scenario.name!r} has no dynamic obstacles to learn")
-        self.driver = RobotDriver(robot, self.n_envs, **(robot_args or {}))
+        self.driver = driver
 
     def _make_specs(self) -> None:
         B, K, k, dev = self.batch_size, self.n_obstacles, self.speed, self.device

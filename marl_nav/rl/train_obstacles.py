@@ -225,7 +225,8 @@ def evaluate_walkers(cfg: ObstacleConfig, walkers: str, planner) -> dict:
     (`F.make_obstacle_scenario`) with `walkers` (an obstacle policy spec) driving the obstacles."""
     from marl_nav.evaluation import eval_seeds, run_episodes
 
-    scenario = F.make_obstacle_scenario(cfg).with_overrides(obstacle_policy=walkers)
+    robot = dict(getattr(planner, "scenario_overrides", None) or {})  # a learned robot's own settings
+    scenario = F.make_obstacle_scenario(cfg).with_overrides(obstacle_policy=walkers, **robot)
     episodes = run_episodes(scenario, planner, eval_seeds(cfg.eval_episodes))
     return {
         "episodes": cfg.eval_episodes,
