@@ -443,12 +443,13 @@ def make_ppo_loss(cfg, actor, critic):
 
 def make_rollout_collector(env, policy, cfg, total_frames: int | None = None) -> Collector:
     """Collects `cfg.batch_frames` env steps per batch ([num_envs, rollout_steps]), `total_frames`
-    (default `cfg.frames`) in all."""
+    (default `cfg.frames`) in all, rounded up to whole batches."""
+    batches = -(-(total_frames or cfg.frames) // cfg.batch_frames)
     return Collector(
         env,
         policy,
         frames_per_batch=cfg.batch_frames,
-        total_frames=total_frames or cfg.frames,
+        total_frames=batches * cfg.batch_frames,
         auto_register_policy_transforms=False,
     )
 
