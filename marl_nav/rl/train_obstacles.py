@@ -24,6 +24,7 @@ walkers on the test seeds).
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 
@@ -179,8 +180,8 @@ def train_obstacles(cfg: ObstacleConfig, out: str | Path, resume: bool = False, 
             batch=counters["batch"],
             env_steps=counters["env_steps"],
             episodes=len(ended),
-            success=round(float(np.mean([r["success"] for r in ended])), 4) if ended else "",
-            dynamic_collision=round(float(np.mean([r["dynamic_collision"] for r in ended])), 4) if ended else "",
+            success=round(float(np.mean([r["success"] for r in ended])), 4) if ended else math.nan,
+            dynamic_collision=round(float(np.mean([r["dynamic_collision"] for r in ended])), 4) if ended else math.nan,
             reward=round(float(rewards.mean()), 5),
             **{key: round(value, 5) for key, value in mean.items()},
         )
@@ -198,8 +199,6 @@ def train_obstacles(cfg: ObstacleConfig, out: str | Path, resume: bool = False, 
             break
     bar.close()
     collector.shutdown()
-    if remaining <= 0 and not (out / POLICY).is_file():
-        save_checkpoint()
     wall = elapsed()
 
     # --- the end: the curve and the robot against the learned and the scenario's walkers -------
