@@ -59,7 +59,7 @@ class ObstacleConfig(JsonConfig):
     rounds: int = _param(
         1,
         "with N > 1 alternate N times: the obstacles train against the current robot, then the robot"
-        " (dqn planner, --robot-preset) trains against a mix of random and learned walkers",
+        " (--robot-preset) trains against a mix of random and learned walkers",
     )
     robot_preset: str = _param("improved", "preset of the robot's training in a round (marl-nav train --preset)")
     robot_episodes: int = _param(3000, "training episodes of the robot in each round")

@@ -38,7 +38,8 @@ from marl_nav.models import atomic_torch_save, save_obstacle_policy, torch_load
 from marl_nav.rl import checkpoint as ckpt
 from marl_nav.rl import factories as F
 from marl_nav.rl.obstacle_config import ObstacleConfig
-from marl_nav.rl.train import EpisodeLog, seed_everything
+from marl_nav.rl.runlog import EpisodeLog
+from marl_nav.rl.train import seed_everything
 
 POLICY, CHECKPOINT = "obstacles.pt", "checkpoint.pt"
 CHECKPOINT_FORMAT, CHECKPOINT_VERSION = "marl-nav/obstacle-checkpoint", 1
@@ -258,8 +259,9 @@ def load_checkpoint(path: Path, cfg: ObstacleConfig) -> dict:
     return state
 
 
-# The robot planner that loads the run folder of each robot preset a round may train with.
-ROUND_PLANNERS = {"paper": "dqn", "improved": "dqn"}
+# The planner that loads a round's robot run folder, by preset (any other preset: `dqn`, which
+# loads every network a robot run writes, with the settings it records).
+ROUND_PLANNERS = {"robust": "robust", "ppo": "ppo"}
 ROUNDS_FILE = "rounds.json"
 
 
@@ -279,19 +281,13 @@ def alternate(cfg: ObstacleConfig, out: str | Path, progress: bool = True) -> li
     """
     from dataclasses import replace
 
-    from marl_nav.policies.registry import make_planner
+    from marl_nav.policies.registry import PLANNERS, make_planner
     from marl_nav.rl.config import preset
     from marl_nav.rl.train import train
 
-    if cfg.robot_preset not in ROUND_PLANNERS:
-        raise ValueError(f"config field 'robot_preset' = {cfg.robot_preset!r}; allowed: {', '.join(ROUND_PLANNERS)}")
-    from marl_nav.scenario import load_scenario
-
-    scenario = load_scenario(cfg.scenario)
-    if cfg.speed and cfg.speed != scenario.speed:
-        raise ValueError(
-            f"--rounds: the robot trains at the scenario's own speed {scenario.speed}; give a scenario of speed {cfg.speed}"
-        )
+    preset(cfg.robot_preset)  # an unknown preset: a one-line error before any work
+    round_planner = ROUND_PLANNERS.get(cfg.robot_preset, "dqn")
+    round_planner = round_planner if round_planner in PLANNERS else "dqn"
     out = Path(out)
     robot, robot_args = cfg.robot, cfg.robot_args
     learned: list[str] = []
@@ -314,13 +310,14 @@ def alternate(cfg: ObstacleConfig, out: str | Path, progress: bool = True) -> li
             obstacle_policy="mix:" + ",".join([*mix_base, *learned]),
             episodes=cfg.robot_episodes,
             max_steps=cfg.max_steps,
+            scenario_overrides={"speed": cfg.speed} if cfg.speed else {},
             seed=cfg.seed + r - 1,
             eval_scenarios=(cfg.scenario,),
         )
         if not (folder / "robot" / "summary.json").is_file():
             resume = (folder / "robot" / ckpt.CHECKPOINT).is_file()
             train(robot_cfg, folder / "robot", resume=resume, progress=progress)
-        robot, robot_args = ROUND_PLANNERS[cfg.robot_preset], {"checkpoint": str(folder / "robot")}
+        robot, robot_args = round_planner, {"checkpoint": str(folder / "robot")}
         evaluation = {}
         if cfg.eval_episodes:
             planner = make_planner(robot, **robot_args)
