@@ -11,6 +11,8 @@ Contenders:
   every obstacle's action with numpy each step (the actions dict a MARL trainer passes).
 - `pettingzoo/scripted`: the same env, the harness samples the robot's action only; the obstacles
   are left out of the actions dict, so the scenario's obstacle policy (RandomWalk) drives them.
+- `pettingzoo/local5`: as `pettingzoo/scripted` with the robot beyond the paper,
+  `actions=5, observation="local"` (wait, and the egocentric window of docs/env-spec.md section 10).
 - `core/B=n`: `marl_nav.core.step` + `observe` on n environments, `RandomWalk` on the obstacle
   observations, finished environments replaced via `Scenario.initial_state` and `core.assign`.
   One env-step is one environment advanced by one robot step.
@@ -87,12 +89,12 @@ def minigrid_stepper(seed: int) -> Callable[[], int]:
     return step
 
 
-def pettingzoo_stepper(scenario: str, seed: int, sample_obstacles: bool) -> Callable[[], int]:
-    env = marl_nav.parallel_env(scenario)
+def pettingzoo_stepper(scenario: str, seed: int, sample_obstacles: bool, **overrides) -> Callable[[], int]:
+    env = marl_nav.parallel_env(scenario, **overrides)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     names, k = env.obstacle_names, env.scenario.speed
-    robot_action = RandomActions(rng, core.N_ROBOT_ACTIONS)
+    robot_action = RandomActions(rng, int(env.action_space("robot").n))
     obstacle_actions = RandomActions(rng, core.N_SUBMOVES, (len(names), k))
 
     def step() -> int:
@@ -145,6 +147,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         "minigrid": minigrid_stepper(args.seed),
         "pettingzoo/sampled": pettingzoo_stepper(args.scenario, args.seed, sample_obstacles=True),
         "pettingzoo/scripted": pettingzoo_stepper(args.scenario, args.seed, sample_obstacles=False),
+        "pettingzoo/local5": pettingzoo_stepper(
+            args.scenario, args.seed, sample_obstacles=False, actions=5, observation="local"
+        ),
     } | {f"core/B={b}": core_stepper(args.scenario, b, args.seed) for b in args.batch_sizes}
     for step in steppers.values():  # warm-up: numba kernels load from cache or compile here
         measure(step, 0.05)
@@ -175,7 +180,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
             f"{median_cpu[name]:>14,.0f}{ratio_cpu:>12.1f}x"
         )
     print()
-    for name in ("pettingzoo/sampled", "pettingzoo/scripted"):
+    for name in ("pettingzoo/sampled", "pettingzoo/scripted", "pettingzoo/local5"):
         ratio, ratio_cpu = median[name] / median["minigrid"], median_cpu[name] / median_cpu["minigrid"]
         verdict = "met" if ratio >= TARGET_VS_MINIGRID else "MISSED"
         print(

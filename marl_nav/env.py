@@ -40,7 +40,8 @@ class NavParallelEnv(ParallelEnv):
     | agent | space | entries |
     |---|---|---|
     | `robot` | `Box(0, 1, (8,), float32)` | xr/W, yr/H, xg/W, yg/H, L_front, L_back, L_right, L_left |
-    | `robot`, scenario with `diagonals` | `Box(0, 1, (12,), float32)` | the 8 above, then 1.0 where a walker stands up-right, up-left, down-right, down-left (beyond the paper) |
+    | `robot`, `observation = "diagonals"` (or `diagonals = true`) | `Box(0, 1, (12,), float32)` | the 8 above, then 1.0 where a walker stands up-right, up-left, down-right, down-left (beyond the paper) |
+    | `robot`, `observation = "local"` | `Box(-1, 1, (C (2R+1)^2 + F,), float32)` | an egocentric (2R+1) x (2R+1) window, channel by channel (static-or-off-grid, walkers now, walkers one step earlier, optionally the goal field), then goal offset (xg-xr)/W, (yg-yr)/H, xr/W, yr/H, optionally k/16 (docs/env-spec.md section 10) |
     | `obstacle_i` | `Box(-1, 1, (8 + k,), float32)` | x/W, y/H, 4 LiDAR beams, (xr-x)/W, (yr-y)/H, k noise values u in [0, 1) |
 
     LiDAR beams point to +y, -y, +x, -x; L = min(d, R) / R with d the cells to the first
@@ -81,9 +82,10 @@ class NavParallelEnv(ParallelEnv):
 
     ## Registered configurations
     Scenarios `A`, `B`, `C`, `D` (paper Table 1, our layouts) and `train` (randomized layouts);
-    `marl_nav.parallel_env("A", speed=3, actions=5)` overrides a scenario field: `speed`,
-    `max_steps`, `lidar_range`, `diagonals`, `actions`, `collision`, `obstacle_policy` or `rewards`
-    (`marl_nav.scenario.OVERRIDES`).
+    `marl_nav.parallel_env("A", speed=3, actions=5, observation="local")` overrides scenario
+    fields: `speed`, `max_steps`, `lidar_range`, `actions`, `collision`, `observation`
+    (`diagonals`), `sensing_radius`, `observe_speed`, `observe_goal_field`, `lidar_noise`,
+    `map_noise`, `obstacle_policy` or `rewards` (`marl_nav.scenario.OVERRIDES`).
     """
 
     metadata = {
@@ -107,7 +109,8 @@ class NavParallelEnv(ParallelEnv):
         self.obstacle_names = [f"obstacle_{i}" for i in range(self.sim.params.n_obstacles)]
         self.possible_agents = ["robot", *self.obstacle_names]
         self.agents: list[str] = []
-        robot_obs = spaces.Box(0.0, 1.0, (core.robot_obs_dim(self.sim.params),), np.float32)
+        params = self.sim.params
+        robot_obs = spaces.Box(core.robot_obs_low(params), 1.0, (core.robot_obs_dim(params),), np.float32)
         obstacle_obs = spaces.Box(-1.0, 1.0, (core.obstacle_obs_dim(self.sim.params),), np.float32)
         self._observation_spaces = {"robot": robot_obs} | {a: obstacle_obs for a in self.obstacle_names}
         self._action_spaces = {"robot": spaces.Discrete(self.sim.params.actions)} | {

@@ -17,7 +17,8 @@ from marl_nav.sim import RENDER_MODES, Sim
 class RobotEnv(gym.Env):
     """The robot's view of a scenario, for single-agent libraries (SB3, CleanRL).
 
-    Observation `Box(0, 1, (8,))` (12 with the scenario's `diagonals`) and action `Discrete(n)`,
+    Observation `Box(0, 1, (8,))` (12 with observation "diagonals", `Box(-1, 1, (D,))` with
+    "local", docs/env-spec.md section 10) and action `Discrete(n)`,
     n = the scenario's `actions` (4 by default; 5, 8, 9 add wait and diagonal moves), as the robot
     agent of `marl_nav.parallel_env`; same rules, rewards and seeding. `info["outcome"]` is the
     `marl_nav.core.Outcome` of the episode so far (`.name` says how it ended), as in the PettingZoo
@@ -36,7 +37,8 @@ class RobotEnv(gym.Env):
         self.sim = Sim(scenario, obstacle_policy, render_mode, **overrides)
         self.scenario = self.sim.scenario
         self.render_mode = render_mode
-        self.observation_space = spaces.Box(0.0, 1.0, (core.robot_obs_dim(self.sim.params),), np.float32)
+        params = self.sim.params
+        self.observation_space = spaces.Box(core.robot_obs_low(params), 1.0, (core.robot_obs_dim(params),), np.float32)
         self.action_space = spaces.Discrete(self.sim.params.actions)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):

@@ -8,6 +8,7 @@ max_steps = 200
 lidar_range = 3
 actions = 4              # robot action set: 4 (paper), 5 (+ wait), 8 (+ diagonals), 9 (both)
 collision = "swept"      # dynamic-collision reading: "swept" (paper), "end" or "enter"
+observation = "paper"    # robot observation: "paper" (eq. 1), "diagonals", "local" (a window)
 
 # top-level keys (the map too) come before the first [table]: TOML puts later keys in that table
 map = '''
@@ -54,6 +55,7 @@ import numpy as np
 from marl_nav.core import (
     ACTION_SETS,
     COLLISION_READINGS,
+    OBSERVATIONS,
     Params,
     Rewards,
     State,
@@ -103,6 +105,12 @@ class Scenario:
     diagonals: bool = False  # beyond the paper: the robot also senses walkers on its 4 diagonal cells
     actions: int = 4  # robot action set (core.ACTION_SETS): 4 paper, 5 + wait, 8 + diagonals, 9 both
     collision: str = "swept"  # dynamic-collision reading (core.COLLISION_READINGS): swept, end, enter
+    observation: str = "paper"  # robot observation (core.OBSERVATIONS): paper, diagonals, local
+    sensing_radius: int | None = None  # R of the local window (None: lidar_range)
+    observe_speed: bool = False  # local observation: append k / 16
+    observe_goal_field: bool = False  # local observation: a channel of static distances to the goal
+    lidar_noise: float = 0.0  # probability a robot beam reading is replaced by a uniform valid one
+    map_noise: float = 0.0  # probability a free cell of the local window's walker layers flips
     rewards: Rewards = field(default_factory=Rewards)
     generator: Generator | None = None
 
@@ -136,6 +144,12 @@ class Scenario:
             rewards=self.rewards,
             actions=self.actions,
             collision=self.collision,
+            observation=self.observation,
+            sensing_radius=self.sensing_radius or 0,
+            observe_speed=self.observe_speed,
+            observe_goal_field=self.observe_goal_field,
+            lidar_noise=float(self.lidar_noise),
+            map_noise=float(self.map_noise),
         )
 
     def with_overrides(self, **overrides: Any) -> Scenario:
@@ -155,6 +169,13 @@ class Scenario:
                     raise ScenarioError(
                         f"{where}: override 'rewards': must be a Rewards or a dict of {', '.join(f.name for f in fields(Rewards))}"
                     )
+        # `diagonals` is the older name of observation "diagonals": an override of one sets the other
+        if "observation" in overrides and "diagonals" not in overrides:
+            overrides["diagonals"] = overrides["observation"] == "diagonals"
+        elif overrides.get("diagonals") is True and "observation" not in overrides:
+            overrides["observation"] = "diagonals"
+        elif overrides.get("diagonals") is False and "observation" not in overrides and self.observation == "diagonals":
+            overrides["observation"] = "paper"
         new = replace(self, **overrides)
         _check_values(new, where)
         return new
@@ -165,9 +186,9 @@ class Scenario:
         params = self.params()
         if self.generator is None:
             batch = len(keys)
-            walls, goal, start, obstacles = self._layout
+            walls, goal, start, obstacles, distance = self._layout
             # fresh (B, ...) copies of the cached layout, already of make_state's dtypes and shapes
-            # (make_state would copy them once more: this runs on every reset)
+            # (make_state would copy them once more and search the distances again: this runs on every reset)
             return State(
                 walls=walls.repeat(batch, axis=0),
                 goal=goal.repeat(batch, axis=0),
@@ -175,21 +196,19 @@ class Scenario:
                 obstacles=obstacles.repeat(batch, axis=0),
                 key=keys,
                 t=np.zeros(batch, dtype=np.int64),
+                previous=obstacles.repeat(batch, axis=0),
+                goal_distance=distance.repeat(batch, axis=0),
             )
         return concat_states([self._generate(params, key) for key in keys])
 
     @cached_property
-    def _layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The fixed layout as batch-of-one arrays: walls, goal, start, obstacles.
+    def _layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The fixed layout as batch-of-one arrays: walls, goal, start, obstacles, goal distances.
 
         Built once: converting the tuples on every reset was most of the auto-reset cost.
         """
-        return (
-            self.walls[None],
-            np.array([self.goal], dtype=np.int64),
-            np.array([self.start], dtype=np.int64),
-            np.asarray(self.obstacles, dtype=np.int64).reshape(1, -1, 2),
-        )
+        state = make_state(self.params(), self.walls[None], [self.goal], [self.start], self.obstacles, [0])
+        return state.walls, state.goal, state.robot, state.obstacles, state.goal_distance
 
     def _generate(self, params: Params, key: np.uint64) -> State:
         gen = self.generator
@@ -265,12 +284,30 @@ _TOP = {
     "diagonals": bool,
     "actions": int,
     "collision": str,
+    "observation": str,
+    "sensing_radius": int,
+    "observe_speed": bool,
+    "observe_goal_field": bool,
+    "lidar_noise": float,
+    "map_noise": float,
     "map": str,
 }
-# What `Scenario.with_overrides` (and so every env's **overrides) may replace.
-OVERRIDES = frozenset(
-    {"speed", "max_steps", "lidar_range", "diagonals", "actions", "collision", "obstacle_policy", "rewards"}
+# The top-level fields of the robot's world beyond the map (`Scenario.with_overrides` may replace them).
+WORLD_FIELDS = (
+    "max_steps",
+    "lidar_range",
+    "diagonals",
+    "actions",
+    "collision",
+    "observation",
+    "sensing_radius",
+    "observe_speed",
+    "observe_goal_field",
+    "lidar_noise",
+    "map_noise",
 )
+# What `Scenario.with_overrides` (and so every env's **overrides) may replace.
+OVERRIDES = frozenset({"speed", "obstacle_policy", "rewards", *WORLD_FIELDS})
 _TABLES = {"obstacles", "rewards", "generator"}
 _OBSTACLES = {"policy": str, "speed": int, "positions": list}
 _GENERATOR = {"wall_density": (list, float, int), "n_obstacles": int, "clearance": int}
@@ -365,9 +402,7 @@ def parse_scenario(text: str, source: str = "<memory>") -> Scenario:
         speed=obstacles_table.get("speed", 1),
         max_steps=doc.get("max_steps", 200),
         lidar_range=doc.get("lidar_range", 3),
-        diagonals=doc.get("diagonals", False),
-        actions=doc.get("actions", 4),
-        collision=doc.get("collision", "swept"),
+        **_world(doc),
         rewards=_rewards(source, doc.get("rewards", {})),
         generator=_generator(source, generator_table) if generator_table is not None else None,
     )
@@ -381,6 +416,20 @@ def _policy_spec(source: str, spec: str) -> str:
     from marl_nav.policies.obstacles import resolve_policy_spec
 
     return resolve_policy_spec(spec, Path(source).parent if source != "<memory>" else None)
+
+
+def _world(doc: dict) -> dict:
+    """The robot-world fields a scenario file sets (numbers of float fields as floats), with
+    `diagonals = true` read as the alias of `observation = "diagonals"`."""
+    out = {k: doc[k] for k in WORLD_FIELDS if k in doc and k not in ("max_steps", "lidar_range")}
+    for k in ("lidar_noise", "map_noise"):
+        if k in out:
+            out[k] = float(out[k])
+    if out.get("diagonals") is True and "observation" not in out:
+        out["observation"] = "diagonals"
+    if out.get("observation") == "diagonals" and "diagonals" not in out:
+        out["diagonals"] = True
+    return out
 
 
 def _type_name(kind) -> str:
@@ -517,6 +566,46 @@ def _check_policy(s: Scenario, src: str) -> None:
         raise ScenarioError(f"{src}: field 'obstacles.policy': {err}") from None
 
 
+def _check_observation(s: Scenario, src: str, side: int) -> None:
+    """The robot's observation and sensor-noise fields (docs/env-spec.md section 10)."""
+    if s.observation not in OBSERVATIONS:
+        raise ScenarioError(
+            f"{src}: field 'observation': must be one of {', '.join(map(repr, OBSERVATIONS))}, got {s.observation!r}"
+        )
+    if s.diagonals and s.observation != "diagonals":
+        raise ScenarioError(
+            f"{src}: field 'diagonals': true is the older name of observation = \"diagonals\"; "
+            f"it cannot go with observation = {s.observation!r}"
+        )
+    local = s.observation == "local"
+    for name in ("observe_speed", "observe_goal_field"):
+        value = getattr(s, name)
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{src}: field {name!r}: must be true/false, got {value!r}")
+        if value and not local:
+            raise ScenarioError(f'{src}: field {name!r}: applies to observation = "local" only, not {s.observation!r}')
+    if s.sensing_radius is not None:
+        if not (_is_int(s.sensing_radius) and 1 <= s.sensing_radius <= side):
+            raise ScenarioError(
+                f"{src}: field 'sensing_radius': must be an integer in 1..{side}, got {s.sensing_radius!r}"
+            )
+        if not local:
+            raise ScenarioError(
+                f"{src}: field 'sensing_radius': the local window's R applies to observation = \"local\" only, not {s.observation!r}"
+            )
+    for name, applies in (("lidar_noise", not local), ("map_noise", local)):
+        value = getattr(s, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
+            raise ScenarioError(f"{src}: field {name!r}: must be a probability in [0, 1], got {value!r}")
+        if value and not applies:
+            what = (
+                'the beams of observation "paper" or "diagonals"'
+                if name == "lidar_noise"
+                else 'the window of observation "local"'
+            )
+            raise ScenarioError(f"{src}: field {name!r}: applies to {what} only, not observation = {s.observation!r}")
+
+
 def _is_int(value) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
@@ -535,6 +624,7 @@ def _check_values(s: Scenario, where: str | None = None) -> None:
         raise ScenarioError(f"{src}: field 'lidar_range': must be an integer in 1..{side}, got {s.lidar_range!r}")
     if not isinstance(s.diagonals, bool):
         raise ScenarioError(f"{src}: field 'diagonals': must be true/false, got {s.diagonals!r}")
+    _check_observation(s, src, side)
     if not (_is_int(s.actions) and s.actions in ACTION_SETS):
         raise ScenarioError(
             f"{src}: field 'actions': must be 4 (paper: right, left, up, down), 5 (+ wait), 8 (+ the 4 diagonals)"

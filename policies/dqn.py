@@ -73,7 +73,11 @@ class DQNPlanner(Planner):
         obs = np.asarray(observations, dtype=np.float32)
         width = obs.shape[-1] if obs.ndim else 0
         if width != self.obs_dim:
-            hint = "; set `diagonals = true` in the scenario (or pass --diagonals)" if self.obs_dim == 12 else ""
+            hint = (
+                "; set `diagonals = true` in the scenario (or pass --diagonals)"
+                if self.obs_dim == 12
+                else "; give the scenario the observation it was trained with (see its config.json)"
+            )
             raise ValueError(
                 f"dqn planner {self.checkpoint or '<in memory>'}: the network reads {self.obs_dim} observation "
                 f"values, the scenario gives {width}{hint}"

@@ -284,7 +284,7 @@ def test_parse_scenario_names_its_source():
         ({"obstacle_policy": "zigzag"}, ["field 'obstacles.policy'", "allowed: chase, random_walk, stationary"]),
         (
             {"colour": 3},
-            ["override 'colour' is unknown", "allowed: actions, collision, diagonals, lidar_range, max_steps"],
+            ["override 'colour' is unknown", "allowed: actions, collision, diagonals, lidar_noise, lidar_range"],
         ),
         ({"rewards": 3}, ["override 'rewards'", "must be a Rewards or a dict of goal, collision"]),
         ({"actions": 6}, ["with override actions=6", "field 'actions'", "5 (+ wait), 8 (+ the 4 diagonals) or 9"]),

@@ -7,13 +7,14 @@ flag of the commands that take a scenario; here each runs through PettingZoo's
 """
 
 import pytest
+import torch
 from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 from torchrl.envs import PettingZooWrapper
 from torchrl.envs.utils import check_env_specs
 
 import marl_nav
-from marl_nav import cli
+from marl_nav import cli, core
 from marl_nav.core import Outcome
 from marl_nav.rl import NavEnv
 from marl_nav.scenario import parse_scenario
@@ -27,6 +28,11 @@ OPTIONS = [
     ("C", {"actions": 9, "collision": "end"}),
     ("D", {"collision": "enter", "speed": 2}),
     ("train", {"actions": 5, "collision": "enter"}),
+    ("A", {"observation": "local"}),
+    ("C", {"observation": "local", "sensing_radius": 2, "observe_speed": True, "observe_goal_field": True}),
+    ("train", {"observation": "local", "map_noise": 0.1, "actions": 9, "speed": 2}),
+    ("B", {"lidar_noise": 0.2, "collision": "end"}),
+    ("D", {"observation": "diagonals", "lidar_noise": 0.5, "actions": 8}),
 ]
 IDS = [f"{s}-" + "-".join(f"{k}={v}" for k, v in o.items()) for s, o in OPTIONS]
 
@@ -57,6 +63,17 @@ def test_gymnasium_and_torchrl_checkers(scenario, overrides):
     assert (
         native.full_action_spec["robot", "action"].space.n == n == wrapper.full_action_spec["robot", "action"].space.n
     )
+    obs = native.full_observation_spec["robot", "observation"]
+    wrapped_obs = wrapper.full_observation_spec["robot", "observation"]
+    assert obs.shape[-2:] == wrapped_obs.shape == (1, env.observation_space.shape[0])
+    if overrides.get("observation") == "local":  # the window and features keys, for a CNN
+        params = native.params
+        side, c = core.window_side(params), len(core.local_channels(params))
+        assert native.full_observation_spec["robot", "window"].shape == (2, 1, c, side, side)
+        td = native.reset()
+        flat = td["robot", "observation"]
+        assert torch.equal(td["robot", "window"].flatten(-3), flat[..., : c * side * side])
+        assert torch.equal(td["robot", "features"], flat[..., c * side * side :])
 
 
 def test_the_scenario_file_fields():
@@ -71,6 +88,23 @@ def test_the_scenario_file_fields():
         parse_scenario(text.replace('collision = "end"', "collision = 1"))
     with pytest.raises(marl_nav.ScenarioError, match="field 'collision': must be one of 'swept', 'end', 'enter'"):
         parse_scenario(text.replace('"end"', '"late"'))
+
+
+def test_the_observation_fields_and_the_diagonals_alias():
+    base = 'name = "t"\nmap = """\nS..\n..G\n"""\n'
+    assert parse_scenario("diagonals = true\n" + base).observation == "diagonals"
+    assert parse_scenario('observation = "diagonals"\n' + base).diagonals is True
+    local = parse_scenario('observation = "local"\nsensing_radius = 2\nobserve_goal_field = true\n' + base)
+    assert core.robot_obs_dim(local.params()) == 4 * 25 + 4
+    assert marl_nav.load_scenario("A", diagonals=True).with_overrides(observation="local").diagonals is False
+    with pytest.raises(marl_nav.ScenarioError, match="'diagonals': true is the older name of observation"):
+        parse_scenario('diagonals = true\nobservation = "local"\n' + base)
+    with pytest.raises(marl_nav.ScenarioError, match="'map_noise': applies to the window of observation"):
+        parse_scenario("map_noise = 0.1\n" + base)
+    with pytest.raises(marl_nav.ScenarioError, match=r"'lidar_noise': must be a probability in \[0, 1\], got 1.5"):
+        parse_scenario("lidar_noise = 1.5\n" + base)
+    with pytest.raises(marl_nav.ScenarioError, match="'sensing_radius': must be an integer in 1..3, got 4"):
+        parse_scenario('observation = "local"\nsensing_radius = 4\n' + base)
 
 
 def test_views_refuse_actions_outside_the_set():
@@ -105,11 +139,17 @@ def test_the_cli_world_flags(capsys):
     assert "invalid choice: 6" in capsys.readouterr().err
     # every command that takes a scenario has the flags
     parser = cli.build_parser()
+    from marl_nav.commands.world import world_overrides
+
+    flags = ["--actions", "8", "--collision", "enter", "--observation", "local", "--sensing-radius", "2"]
+    flags += ["--observe-speed", "--observe-goal-field", "--map-noise", "0.25"]
+    expected = dict(actions=8, collision="enter", observation="local", sensing_radius=2)
+    expected |= dict(observe_speed=True, observe_goal_field=True, map_noise=0.25)
     for argv in (["simulate"], ["compare"], ["stress"], ["reproduce"], ["render"], ["scenarios", "show", "A"]):
-        args = parser.parse_args([*argv, "--actions", "8", "--collision", "enter"])
-        assert (args.actions, args.collision) == (8, "enter"), argv
-    args = parser.parse_args(["train", "--actions", "5", "--collision", "end"])
-    assert (args.actions, args.collision) == (5, "end")
+        assert world_overrides(parser.parse_args([*argv, *flags])) == expected, argv
+    assert world_overrides(parser.parse_args(["simulate", "--lidar-noise", "0.5"])) == {"lidar_noise": 0.5}
+    args = parser.parse_args(["train", *flags])
+    assert {k: getattr(args, k) for k in expected} == expected
 
 
 def test_compare_passes_the_flags_to_every_map(tmp_path):

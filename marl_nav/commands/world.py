@@ -14,14 +14,25 @@ from __future__ import annotations
 
 import argparse
 
-from marl_nav.core.constants import ACTION_SETS, COLLISION_READINGS
+from marl_nav.core.constants import ACTION_SETS, COLLISION_READINGS, OBSERVATIONS
 
-# flag destination -> scenario field it overrides
-WORLD_FIELDS = ("actions", "collision", "diagonals")
+# the scenario fields the flags override (flag: --the-field-name)
+WORLD_FIELDS = (
+    "actions",
+    "collision",
+    "observation",
+    "diagonals",
+    "sensing_radius",
+    "observe_speed",
+    "observe_goal_field",
+    "lidar_noise",
+    "map_noise",
+)
 
 
 def add_world_arguments(p: argparse.ArgumentParser) -> None:
-    """--actions, --collision, --diagonals (scenario overrides; default: the scenario's values)."""
+    """--actions, --collision, --observation, --diagonals, --sensing-radius, --observe-speed,
+    --observe-goal-field, --lidar-noise, --map-noise (scenario overrides; default: the scenario's values)."""
     g = p.add_argument_group("world options (override the scenario's fields; default: the scenario's)")
     g.add_argument(
         "--actions",
@@ -41,7 +52,37 @@ def add_world_arguments(p: argparse.ArgumentParser) -> None:
         "--diagonals",
         action="store_true",
         help="beyond the paper: the robot also senses walkers on its 4 diagonal cells (observation 8 -> 12;"
-        " needed by a dqn checkpoint trained with --diagonals)",
+        " needed by a dqn checkpoint trained with --diagonals); the same as --observation diagonals",
+    )
+    g.add_argument(
+        "--observation",
+        choices=OBSERVATIONS,
+        default=None,
+        help="robot observation: paper (eq. 1, 8 values), diagonals (12), local (an egocentric window of"
+        " static, walkers now, walkers one step earlier; docs/env-spec.md section 10)",
+    )
+    g.add_argument(
+        "--sensing-radius", type=int, default=None, metavar="R", help="with --observation local: the window's R"
+    )
+    g.add_argument("--observe-speed", action="store_true", help="with --observation local: append the speed k / 16")
+    g.add_argument(
+        "--observe-goal-field",
+        action="store_true",
+        help="with --observation local: a channel of static shortest-path distances to the goal",
+    )
+    g.add_argument(
+        "--lidar-noise",
+        type=float,
+        default=None,
+        metavar="P",
+        help="probability that each beam reading is replaced by a uniform valid one (paper/diagonals)",
+    )
+    g.add_argument(
+        "--map-noise",
+        type=float,
+        default=None,
+        metavar="P",
+        help="with --observation local: probability that each free cell of the walker layers flips",
     )
 
 

@@ -9,6 +9,7 @@ from marl_nav.core.constants import (
     MOVES,
     N_ROBOT_ACTIONS,
     N_SUBMOVES,
+    OBSERVATIONS,
     ROBOT_DELTAS,
     SUBMOVE_DELTAS,
     Action,
@@ -18,9 +19,23 @@ from marl_nav.core.constants import (
     action_names,
     describe_actions,
 )
-from marl_nav.core.dynamics import StepResult, in_grid, move_obstacles, move_table, robot_move, step
+from marl_nav.core.dynamics import StepResult, in_grid, move_obstacles, step
 from marl_nav.core.lidar import cast_lidar
-from marl_nav.core.observe import DIAGONALS, ROBOT_OBS_DIM, observe, obstacle_obs_dim, robot_obs_dim
+from marl_nav.core.moves import goal_distances, move_table, robot_move
+from marl_nav.core.observe import (
+    DIAGONALS,
+    LOCAL_CHANNELS,
+    LOCAL_FEATURES,
+    ROBOT_OBS_DIM,
+    local_channels,
+    local_features,
+    observe,
+    obstacle_obs_dim,
+    robot_obs_dim,
+    robot_obs_low,
+    split_local,
+    window_side,
+)
 from marl_nav.core.rng import obstacle_noise, seed_to_key
 from marl_nav.core.waypoints import WAYPOINT_PERIOD, waypoint_offsets, waypoints
 from marl_nav.core.world import Params, Rewards, State, assign, concat_states, make_state
@@ -37,6 +52,9 @@ __all__ = [
     "ROBOT_DELTAS",
     "ROBOT_OBS_DIM",
     "DIAGONALS",
+    "LOCAL_CHANNELS",
+    "LOCAL_FEATURES",
+    "OBSERVATIONS",
     "SUBMOVE_DELTAS",
     "Action",
     "Outcome",
@@ -52,13 +70,19 @@ __all__ = [
     "cast_lidar",
     "concat_states",
     "describe_actions",
+    "goal_distances",
     "in_grid",
+    "local_channels",
+    "local_features",
     "make_state",
     "move_obstacles",
     "move_table",
     "obstacle_noise",
     "obstacle_obs_dim",
     "robot_obs_dim",
+    "robot_obs_low",
+    "split_local",
+    "window_side",
     "observe",
     "robot_move",
     "seed_to_key",

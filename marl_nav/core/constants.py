@@ -92,3 +92,7 @@ COLLISION_READINGS = ("swept", "end", "enter")
 # LiDAR beams in world directions, in the paper's order [front, back, right, left].
 BEAMS = np.array([[0, 1], [0, -1], [1, 0], [-1, 0]], dtype=np.int64)
 BEAM_NAMES = ("front", "back", "right", "left")
+
+# The robot's observation (`Params.observation`, docs/env-spec.md section 10).
+OBSERVATIONS = ("paper", "diagonals", "local")
+MAX_SPEED = 16  # the largest obstacle speed k; the local observation's speed entry is k / MAX_SPEED

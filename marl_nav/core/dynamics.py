@@ -27,14 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from marl_nav.core.constants import (
-    ACTION_SETS,
-    COLLISION_READINGS,
-    SUBMOVE_DELTAS,
-    Outcome,
-    action_deltas,
-    describe_actions,
-)
+from marl_nav.core.constants import ACTION_SETS, COLLISION_READINGS, SUBMOVE_DELTAS, Outcome, describe_actions
+from marl_nav.core.moves import DELTAS, robot_move_jit
 from marl_nav.core.world import Params, State
 
 _RUNNING, _SUCCESS = np.int8(Outcome.RUNNING), np.int8(Outcome.SUCCESS)
@@ -62,20 +56,9 @@ def _record(trajectory, s, pos):
 
 
 @njit(cache=True, inline="always")
-def robot_move_jit(walls, b, gx, gy, x, y, dx, dy):
-    """The robot's move from (x, y) by (dx, dy) in environment b of `walls` (B, W, H) with the goal
-    (gx, gy), static rules only: (new x, new y, outcome int8), outcome RUNNING, SUCCESS,
-    COLLISION_OFF_GRID or COLLISION_STATIC (then the robot stays on (x, y)). `robot_move` is the
-    Python face."""
-    nx, ny = x + dx, y + dy
-    outcome = _RUNNING
-    if nx < 0 or nx >= walls.shape[1] or ny < 0 or ny >= walls.shape[2]:
-        outcome, nx, ny = _OFF_GRID, x, y
-    elif walls[b, nx, ny] or (dx != 0 and dy != 0 and (walls[b, nx, y] or walls[b, x, ny])):
-        outcome, nx, ny = _STATIC, x, y  # a wall, or a diagonal past a wall on a side cell (no corner cutting)
-    elif nx == gx and ny == gy:
-        outcome = _SUCCESS
-    return nx, ny, outcome
+def _copy_cells(dst, src):
+    for i in range(src.shape[0]):
+        dst[i, 0], dst[i, 1] = src[i, 0], src[i, 1]
 
 
 @njit(cache=True, inline="always")
@@ -106,9 +89,10 @@ def _move_one(walls, gx, gy, bx, by, pos, submoves, active, trajectory):
 
 
 @njit(cache=True)
-def _move_kernel(walls, goal, robot, obstacles, submoves, active, robot_blocks, trajectory):
+def _move_kernel(walls, goal, robot, obstacles, previous, submoves, active, robot_blocks, trajectory):
     for b in range(walls.shape[0]):
         bx, by = (robot[b, 0], robot[b, 1]) if robot_blocks else (-1, -1)
+        _copy_cells(previous[b], obstacles[b])
         _move_one(walls[b], goal[b, 0], goal[b, 1], bx, by, obstacles[b], submoves[b], active[b], trajectory[b])
 
 
@@ -118,6 +102,7 @@ def _step_kernel(
     goal,
     robot,
     obstacles,
+    previous,
     t,
     action,
     submoves,
@@ -140,6 +125,7 @@ def _step_kernel(
         # (2) on the goal the obstacles do not move; (3) otherwise they make their k sub-moves,
         # under "enter" around the robot's new cell
         bx, by = (nx, ny) if reading == _ENTER else (-1, -1)
+        _copy_cells(previous[b], obstacles[b])  # the walkers' cells at the start of this step
         _move_one(walls[b], gx, gy, bx, by, obstacles[b], submoves[b], outcome != _SUCCESS, trajectory[b])
         if outcome == _RUNNING:
             for s in range(0, last + 1, stride):  # the sub-steps the reading checks
@@ -170,7 +156,8 @@ def move_obstacles(params: Params, state: State, submoves: np.ndarray, active: n
     """Apply the obstacles' sub-moves (B, K, k) in the rules' order; writes `state.obstacles`.
 
     Environments with `active` False keep their obstacles still. Under the "enter" collision
-    reading `state.robot` (the robot's cell after its move) blocks them too. Returns the cells
+    reading `state.robot` (the robot's cell after its move) blocks them too. `state.previous`
+    takes the cells before the move. Returns the cells
     after each sub-move, (B, k+1, K, 2), entry 0 being the cells before any obstacle moved.
     """
     batch = state.batch_size
@@ -182,6 +169,7 @@ def move_obstacles(params: Params, state: State, submoves: np.ndarray, active: n
         state.goal,
         state.robot,
         state.obstacles,
+        state.previous,
         _submoves(params, batch, submoves),
         active,
         params.collision == "enter",
@@ -207,10 +195,11 @@ def step(params: Params, state: State, action: np.ndarray, submoves: np.ndarray)
         state.goal,
         state.robot,
         state.obstacles,
+        state.previous,
         state.t,
         action,
         _submoves(params, batch, submoves),
-        _DELTAS[n],
+        DELTAS[n],
         _READING_CODES[params.collision],
         params.max_steps,
         params.rewards.as_array(),
@@ -227,7 +216,6 @@ def _submoves(params: Params, batch: int, submoves) -> np.ndarray:
     return _in_range(submoves, _SUBMOVES)
 
 
-_DELTAS = {n: action_deltas(n) for n in ACTION_SETS}  # read-only tables the kernel indexes
 _ROBOT_ACTIONS = {n: ("robot action", describe_actions(n), n) for n in ACTION_SETS}
 _READING_CODES = {reading: code for code, reading in enumerate(COLLISION_READINGS)}
 _SUBMOVES = ("obstacle sub-move", "0 right, 1 left, 2 up, 3 down, 4 stay", len(SUBMOVE_DELTAS))
@@ -258,45 +246,3 @@ def in_grid(params: Params, xy: np.ndarray) -> np.ndarray:
     """(...,) bool: the cells (..., 2) lie on the grid."""
     x, y = xy[..., 0], xy[..., 1]
     return (x >= 0) & (x < params.width) & (y >= 0) & (y < params.height)
-
-
-def robot_move(params: Params, walls: np.ndarray, goal, cell, action: int) -> tuple[tuple[int, int], Outcome]:
-    """Where the robot's `action` takes it from `cell` on `walls` (W, H), by the static rules of
-    `core.step` (rule 1): ((x, y), outcome) with outcome RUNNING (moved, or waited), SUCCESS (onto
-    `goal`), COLLISION_OFF_GRID or COLLISION_STATIC (a wall, or a diagonal past a wall on either
-    side cell; the robot stays on `cell`). Dynamic obstacles are not considered. Planners call this
-    (or `move_table`) so that they apply exactly the kernel's rule."""
-    n = params.actions
-    if not 0 <= int(action) < n:
-        raise ValueError(f"robot action {action!r} is invalid; allowed: {describe_actions(n)}")
-    dx, dy = _DELTAS[n][int(action)]
-    walls = np.ascontiguousarray(walls, dtype=np.bool_)
-    x, y, outcome = robot_move_jit(walls[None], 0, int(goal[0]), int(goal[1]), int(cell[0]), int(cell[1]), dx, dy)
-    return (int(x), int(y)), Outcome(int(outcome))
-
-
-@njit(cache=True)
-def _table_kernel(walls, goal, deltas, cells, outcomes):
-    for b in range(walls.shape[0]):
-        for x in range(walls.shape[1]):
-            for y in range(walls.shape[2]):
-                for a in range(deltas.shape[0]):
-                    nx, ny, outcome = robot_move_jit(walls, b, goal[b, 0], goal[b, 1], x, y, deltas[a, 0], deltas[a, 1])
-                    cells[b, x, y, a, 0], cells[b, x, y, a, 1] = nx, ny
-                    outcomes[b, x, y, a] = outcome
-
-
-def move_table(params: Params, walls: np.ndarray, goal) -> tuple[np.ndarray, np.ndarray]:
-    """`robot_move` for every cell and action at once: (cells (..., W, H, n, 2) int64, outcomes
-    (..., W, H, n) int8), for `walls` (W, H) and `goal` (2,), or a batch (B, W, H) and (B, 2).
-    Wall cells get entries too (as if the robot stood there); callers ignore them."""
-    walls = np.asarray(walls, dtype=np.bool_)
-    single = walls.ndim == 2
-    walls = np.ascontiguousarray(walls.reshape(-1, *walls.shape[-2:]))
-    goal = np.ascontiguousarray(np.asarray(goal, dtype=np.int64).reshape(-1, 2))
-    batch, w, h = walls.shape
-    n = params.actions
-    cells = np.empty((batch, w, h, n, 2), dtype=np.int64)
-    outcomes = np.empty((batch, w, h, n), dtype=np.int8)
-    _table_kernel(walls, goal, _DELTAS[n], cells, outcomes)
-    return (cells[0], outcomes[0]) if single else (cells, outcomes)

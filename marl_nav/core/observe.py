@@ -1,10 +1,11 @@
-"""Observations, always built from the positions at the end of the step."""
+"""Observations, always built from the positions at the end of the step (env-spec section 10)."""
 
 import numpy as np
 from numba import njit
 
+from marl_nav.core.constants import MAX_SPEED
 from marl_nav.core.lidar import beam_reading, mark
-from marl_nav.core.rng import noise_value
+from marl_nav.core.rng import LIDAR_SALT, MAP_SALT, noise_value, sensor_draw
 from marl_nav.core.world import Params, State
 
 # numba's cache keys these kernels on this file alone: after editing the jitted helpers they call
@@ -13,11 +14,45 @@ from marl_nav.core.world import Params, State
 ROBOT_OBS_DIM = 8  # paper eq. 1
 DIAGONALS = ((1, 1), (-1, 1), (1, -1), (-1, -1))  # the optional entries 8..11: up-right, up-left, down-right, down-left
 _DIAGONALS = np.array(DIAGONALS, dtype=np.int64)  # a compile-time constant of the kernel
+# The local observation: channels of the (2R+1) x (2R+1) window, then the features (section 10).
+LOCAL_CHANNELS = ("static", "walkers", "walkers_before", "goal_field")  # goal_field: with observe_goal_field
+LOCAL_FEATURES = ("goal_dx", "goal_dy", "x", "y", "speed")  # speed: with observe_speed
+_ROBOT_MODES = {"local": 0, "paper": 1, "diagonals": 2}  # kernel codes
+
+
+def local_channels(params: Params) -> tuple[str, ...]:
+    """Names of the local window's channels, in order (3, or 4 with `observe_goal_field`)."""
+    return LOCAL_CHANNELS if params.observe_goal_field else LOCAL_CHANNELS[:3]
+
+
+def local_features(params: Params) -> tuple[str, ...]:
+    """Names of the local observation's entries after the window (4, or 5 with `observe_speed`)."""
+    return LOCAL_FEATURES if params.observe_speed else LOCAL_FEATURES[:4]
+
+
+def window_side(params: Params) -> int:
+    """2R + 1, the local window's side in cells (R = `params.window_radius`)."""
+    return 2 * params.window_radius + 1
 
 
 def robot_obs_dim(params: Params) -> int:
-    """Length of the robot's observation: 8 (eq. 1), or 12 with `params.diagonals`."""
+    """Length of the robot's observation: 8 (eq. 1), 12 ("diagonals"), or C (2R+1)^2 + F ("local")."""
+    if params.observation == "local":
+        return len(local_channels(params)) * window_side(params) ** 2 + len(local_features(params))
     return ROBOT_OBS_DIM + (len(DIAGONALS) if params.diagonals else 0)
+
+
+def robot_obs_low(params: Params) -> float:
+    """The lower bound of every robot observation entry: 0 ("paper", "diagonals") or -1 ("local")."""
+    return -1.0 if params.observation == "local" else 0.0
+
+
+def split_local(params: Params, robot_obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Views of a local observation (..., D): the window (..., C, 2R+1, 2R+1), indexed
+    [channel, x offset + R, y offset + R], and the features (..., F)."""
+    c, side = len(local_channels(params)), window_side(params)
+    window = robot_obs[..., : c * side * side].reshape(*robot_obs.shape[:-1], c, side, side)
+    return window, robot_obs[..., c * side * side :]
 
 
 def obstacle_obs_dim(params: Params) -> int:
@@ -27,7 +62,19 @@ def obstacle_obs_dim(params: Params) -> int:
 
 @njit(cache=True)
 def _observe_kernel(
-    walls, goal, robot, obstacles, key, t, lidar_range, speed, robot_obs, obstacle_obs, with_obstacles, diagonals
+    walls,
+    goal,
+    robot,
+    obstacles,
+    key,
+    t,
+    lidar_range,
+    speed,
+    robot_obs,
+    obstacle_obs,
+    with_obstacles,
+    robot_mode,
+    lidar_noise,
 ):
     w, h = walls.shape[1], walls.shape[2]
     n = obstacles.shape[1]
@@ -35,11 +82,16 @@ def _observe_kernel(
     for b in range(walls.shape[0]):
         mark(occupied, obstacles[b], True)
         rx, ry = robot[b, 0], robot[b, 1]
-        robot_obs[b, 0], robot_obs[b, 1] = rx / w, ry / h
-        robot_obs[b, 2], robot_obs[b, 3] = goal[b, 0] / w, goal[b, 1] / h
-        for beam in range(4):
-            robot_obs[b, 4 + beam] = beam_reading(walls[b], occupied, rx, ry, beam, lidar_range)
-        if diagonals:  # 1.0 where a dynamic obstacle stands on the diagonal cell (off the grid: 0.0)
+        if robot_mode > 0:  # eq. 1, and the diagonal cells with mode 2
+            robot_obs[b, 0], robot_obs[b, 1] = rx / w, ry / h
+            robot_obs[b, 2], robot_obs[b, 3] = goal[b, 0] / w, goal[b, 1] / h
+            for beam in range(4):
+                robot_obs[b, 4 + beam] = beam_reading(walls[b], occupied, rx, ry, beam, lidar_range)
+                if lidar_noise > 0.0:  # replaced by a uniform valid reading d / R, d in 1..R
+                    u, v = sensor_draw(key[b], t[b], beam, 4, LIDAR_SALT)
+                    if u < lidar_noise:
+                        robot_obs[b, 4 + beam] = np.float32((1 + ((v * lidar_range) >> 24)) / lidar_range)
+        if robot_mode == 2:  # 1.0 where a dynamic obstacle stands on the diagonal cell (off the grid: 0.0)
             for j in range(_DIAGONALS.shape[0]):
                 x, y = rx + _DIAGONALS[j, 0], ry + _DIAGONALS[j, 1]
                 robot_obs[b, 8 + j] = 1.0 if (0 <= x < w and 0 <= y < h and occupied[x, y]) else 0.0
@@ -55,24 +107,85 @@ def _observe_kernel(
         mark(occupied, obstacles[b], False)
 
 
-def observe(params: Params, state: State, obstacles: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
-    """Robot observations (B, 8) and, if asked, obstacle observations (B, K, 8 + k), float32.
+@njit(cache=True)
+def _local_kernel(
+    walls, goal, robot, obstacles, previous, distance, key, t, radius, speed, goal_field, speed_entry, map_noise, out
+):
+    w, h = walls.shape[1], walls.shape[2]
+    side = 2 * radius + 1
+    cells = side * side
+    now = np.zeros((w, h), dtype=np.bool_)
+    before = np.zeros((w, h), dtype=np.bool_)
+    features = (4 if goal_field else 3) * cells
+    for b in range(walls.shape[0]):
+        mark(now, obstacles[b], True)
+        mark(before, previous[b], True)
+        rx, ry = robot[b, 0], robot[b, 1]
+        here = distance[b, rx, ry]
+        # the earlier layer is what the sensor read one step earlier: its noise is that step's
+        t_now, t_before = t[b], max(t[b] - 1, 0)
+        for i in range(side):
+            x = rx + i - radius
+            for j in range(side):
+                y = ry + j - radius
+                c = i * side + j
+                on = 0 <= x < w and 0 <= y < h
+                free = on and not walls[b, x, y]
+                out[b, c] = 0.0 if free else 1.0
+                walker = now[x, y] if on else False
+                walker_before = before[x, y] if on else False
+                if free and map_noise > 0.0:
+                    if sensor_draw(key[b], t_now, x * h + y, w * h, MAP_SALT)[0] < map_noise:
+                        walker = not walker
+                    if sensor_draw(key[b], t_before, x * h + y, w * h, MAP_SALT)[0] < map_noise:
+                        walker_before = not walker_before
+                out[b, cells + c] = 1.0 if walker else 0.0
+                out[b, 2 * cells + c] = 1.0 if walker_before else 0.0
+                if goal_field:
+                    d = distance[b, x, y] if free else -1
+                    out[b, 3 * cells + c] = 1.0 if d < 0 else min(max((d - here) / (2 * radius), -1.0), 1.0)
+        out[b, features], out[b, features + 1] = (goal[b, 0] - rx) / w, (goal[b, 1] - ry) / h
+        out[b, features + 2], out[b, features + 3] = rx / w, ry / h
+        if speed_entry:
+            out[b, features + 4] = speed / MAX_SPEED
+        mark(now, obstacles[b], False)
+        mark(before, previous[b], False)
 
-    Robot (paper eq. 1): [xr/W, yr/H, xg/W, yg/H, L_front, L_back, L_right, L_left]. With
-    `params.diagonals` (beyond the paper) 4 more entries, (B, 12): 1.0 where a dynamic obstacle
-    stands on the cell up-right, up-left, down-right, down-left of the robot (`DIAGONALS`), else
-    0.0: the cells from which a walker can step into the robot's next cell unseen by the beams.
+
+def observe(params: Params, state: State, obstacles: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """Robot observations (B, D) and, if asked, obstacle observations (B, K, 8 + k), float32.
+
+    Robot, `params.observation`:
+    - "paper" (eq. 1), D = 8: [xr/W, yr/H, xg/W, yg/H, L_front, L_back, L_right, L_left];
+      with `params.lidar_noise` p each beam reading is replaced, with probability p, by a uniform
+      valid reading d / R, d in 1..R.
+    - "diagonals" (beyond the paper), D = 12: those 8, then 1.0 where a dynamic obstacle stands on
+      the cell up-right, up-left, down-right, down-left of the robot (`DIAGONALS`), else 0.0: the
+      cells from which a walker can step into the robot's next cell unseen by the beams.
+    - "local", D = C (2R+1)^2 + F: the egocentric window (`split_local`, `local_channels`):
+      static-or-off-grid, walkers now, walkers one step earlier (`state.previous`), optionally the
+      goal field; then `local_features`: goal offset (xg-xr)/W, (yg-yr)/H, xr/W, yr/H, optionally
+      k/16. `params.map_noise` flips each on-grid free cell of the walker layers with its probability.
     Obstacle i: [x/W, y/H, L_front, L_back, L_right, L_left, (xr-x)/W, (yr-y)/H, u_1..u_k], where
     u are the episode's uniform noise for this obstacle's k sub-moves of the coming step (what a
     scripted stochastic behaviour consumes; it never depends on the robot). Every LiDAR sees static
     obstacles, dynamic obstacles and the border, not the robot (obstacles get its relative position).
+    The robot's sensor noise has streams of its own: it never changes the obstacles' numbers.
     """
     batch = state.batch_size
     robot_obs = np.empty((batch, robot_obs_dim(params)), dtype=np.float32)
     shape = (batch, params.n_obstacles, obstacle_obs_dim(params)) if obstacles else (batch, 0, 0)
     obstacle_obs = np.empty(shape, dtype=np.float32)
-    _observe_kernel(
-        state.walls, state.goal, state.robot, state.obstacles, state.key, state.t,
-        params.lidar_range, params.speed, robot_obs, obstacle_obs, obstacles, params.diagonals,
-    )  # fmt: skip
+    mode = _ROBOT_MODES[params.observation]
+    if mode or obstacles:
+        _observe_kernel(
+            state.walls, state.goal, state.robot, state.obstacles, state.key, state.t,
+            params.lidar_range, params.speed, robot_obs, obstacle_obs, obstacles, mode, params.lidar_noise,
+        )  # fmt: skip
+    if not mode:
+        _local_kernel(
+            state.walls, state.goal, state.robot, state.obstacles, state.previous, state.goal_distance,
+            state.key, state.t, params.window_radius, params.speed, params.observe_goal_field,
+            params.observe_speed, params.map_noise, robot_obs,
+        )  # fmt: skip
     return robot_obs, (obstacle_obs if obstacles else None)

@@ -18,6 +18,11 @@ _ONE = np.uint64(1)
 # seed a at counter b equalled that of seed b at counter a, and every seed s met mix(0) at counter s.
 _COUNTER_SALT = np.uint64(0xD1B54A32D192ED03)
 _TO_UNIT = np.float32(2.0**-24)
+# The robot's sensor noise draws from streams of its own (other salts): it never shifts the
+# obstacles' numbers, so noise cannot change a seed's obstacle trajectories.
+LIDAR_SALT = np.uint64(0x8CB92BA72F3D8DD7)
+MAP_SALT = np.uint64(0x5851F42D4C957F2D)
+_LOW24 = np.uint64(0xFFFFFF)
 
 
 @njit(cache=True)
@@ -35,6 +40,15 @@ def noise_value(key, step, lane, lanes):
     counter = np.uint64(step) * np.uint64(lanes) + np.uint64(lane) + _ONE
     z = mix(key ^ mix(counter ^ _COUNTER_SALT))
     return np.float32(z >> _S40) * _TO_UNIT
+
+
+@njit(cache=True, inline="always")
+def sensor_draw(key, step, lane, lanes, salt):
+    """Two independent uniform draws of one sensor lane (a beam, or a cell x * H + y) at one step,
+    from the stream `salt`: (u in [0, 1) on a 2^-24 lattice, v a 24-bit integer)."""
+    counter = np.uint64(step) * np.uint64(lanes) + np.uint64(lane) + _ONE
+    z = mix(key ^ mix(counter ^ salt))
+    return np.float32(z >> _S40) * _TO_UNIT, np.int64(z & _LOW24)
 
 
 @njit(cache=True)

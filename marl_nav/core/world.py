@@ -4,7 +4,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from marl_nav.core.constants import ACTION_SETS, COLLISION_READINGS
+from marl_nav.core.constants import ACTION_SETS, COLLISION_READINGS, OBSERVATIONS
+from marl_nav.core.moves import goal_distances
 
 
 @dataclass(frozen=True)
@@ -35,8 +36,29 @@ class Params:
     rewards: Rewards = field(default_factory=Rewards)
     actions: int = 4  # robot action set: 4 (paper), 5 (+ wait), 8 (+ diagonals), 9 (+ both); ACTION_SETS
     collision: str = "swept"  # dynamic-collision reading: "swept" (paper), "end" or "enter"; env-spec section 7
+    observation: str = "paper"  # robot observation: "paper" (eq. 1), "diagonals" (+ 4 cells), "local" (a window)
+    sensing_radius: int = 0  # R of the local window, cells (side 2R + 1); 0: lidar_range
+    observe_speed: bool = False  # local observation: one more entry, k / 16
+    observe_goal_field: bool = False  # local observation: one more channel, the static distance to the goal
+    lidar_noise: float = 0.0  # probability that a robot beam reading is replaced by a uniform valid one
+    map_noise: float = 0.0  # probability that a cell of the local window's walker layers is flipped
+
+    @property
+    def window_radius(self) -> int:
+        """R of the local observation window: `sensing_radius`, or `lidar_range` when that is 0."""
+        return self.sensing_radius or self.lidar_range
 
     def __post_init__(self):
+        # `diagonals = True` is the older name of observation "diagonals": keep the two in step
+        if self.diagonals and self.observation == "paper":
+            object.__setattr__(self, "observation", "diagonals")
+        if self.observation == "diagonals":
+            object.__setattr__(self, "diagonals", True)
+        if self.observation not in OBSERVATIONS or (self.diagonals and self.observation != "diagonals"):
+            raise ValueError(
+                f"Params.observation {self.observation!r} (diagonals={self.diagonals}) is invalid; "
+                f"allowed: {', '.join(OBSERVATIONS)} (diagonals=True only with 'diagonals')"
+            )
         # the kernels index tables with these unchecked: refuse bad values before any kernel runs
         if self.actions not in ACTION_SETS:
             raise ValueError(f"Params.actions {self.actions!r} is invalid; allowed: {', '.join(map(str, ACTION_SETS))}")
@@ -56,6 +78,8 @@ class State:
     obstacles: np.ndarray  # (B, K, 2) int64, dynamic obstacles
     key: np.ndarray  # (B,) uint64, episode key of the obstacle noise
     t: np.ndarray  # (B,) int64, robot steps taken this episode
+    previous: np.ndarray  # (B, K, 2) int64, the obstacles' cells at the start of the last step (at reset: now)
+    goal_distance: np.ndarray  # (B, W, H) int32, static robot moves to the goal (-1: wall or no path)
 
     @property
     def batch_size(self) -> int:
@@ -75,13 +99,17 @@ def make_state(params: Params, walls, goal, robot, obstacles, key) -> State:
     """A State at t = 0 from per-environment arrays (a leading batch axis on each)."""
     walls = np.array(walls, dtype=bool)
     batch = len(walls)
+    goal = np.array(goal, dtype=np.int64).reshape(batch, 2)
+    obstacles = np.array(obstacles, dtype=np.int64).reshape(batch, params.n_obstacles, 2)
     return State(
         walls=walls,
-        goal=np.array(goal, dtype=np.int64).reshape(batch, 2),
+        goal=goal,
         robot=np.array(robot, dtype=np.int64).reshape(batch, 2),
-        obstacles=np.array(obstacles, dtype=np.int64).reshape(batch, params.n_obstacles, 2),
+        obstacles=obstacles,
         key=np.array(key, dtype=np.uint64).reshape(batch),
         t=np.zeros(batch, dtype=np.int64),
+        previous=obstacles.copy(),
+        goal_distance=goal_distances(params, walls, goal),
     )
 
 

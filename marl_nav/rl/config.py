@@ -21,7 +21,7 @@ from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from marl_nav.core.constants import ACTION_SETS, COLLISION_READINGS
+from marl_nav.core.constants import ACTION_SETS, COLLISION_READINGS, OBSERVATIONS
 from marl_nav.scenario import OVERRIDES
 
 LOSSES = ("l2", "smooth_l1")
@@ -98,6 +98,16 @@ class TrainConfig(JsonConfig):
         "robot action set: 4 (paper), 5 (+ wait), 8 (+ diagonal moves), 9 (both); the Q-network scores that many",
     )
     collision: str = _param("swept", "dynamic-collision reading: swept (paper), end or enter (docs/env-spec.md)")
+    observation: str = _param(
+        "paper",
+        "robot observation: paper (eq. 1), diagonals (the same as --diagonals) or local (an egocentric window;"
+        " the Q-network reads it flat)",
+    )
+    sensing_radius: int = _param(0, "with --observation local: the window's R (0: the LiDAR range)")
+    observe_speed: bool = _param(False, "with --observation local: append the obstacle speed k / 16")
+    observe_goal_field: bool = _param(False, "with --observation local: a channel of static distances to the goal")
+    lidar_noise: float = _param(0.0, "probability that a beam reading is replaced by a uniform valid one")
+    map_noise: float = _param(0.0, "with --observation local: probability that a walker-layer cell flips")
     episodes: int = _param(3000, "training episodes (paper N = 3000)")
     max_steps: int = _param(200, "step limit of an episode (paper T = 200)")
     max_env_steps: int = _param(0, "stop after this many env steps even before --episodes (0: no limit)")
@@ -159,6 +169,11 @@ class TrainConfig(JsonConfig):
             "target": (self.target in TARGETS, ", ".join(TARGETS)),
             "actions": (self.actions in ACTION_SETS, ", ".join(map(str, ACTION_SETS))),
             "collision": (self.collision in COLLISION_READINGS, ", ".join(COLLISION_READINGS)),
+            "observation": (self.observation in OBSERVATIONS, ", ".join(OBSERVATIONS)),
+            "diagonals": (not self.diagonals or self.observation != "local", "not with --observation local"),
+            "sensing_radius": (self.sensing_radius >= 0, ">= 0"),
+            "lidar_noise": (0 <= self.lidar_noise <= 1, "0..1"),
+            "map_noise": (0 <= self.map_noise <= 1, "0..1"),
             "episodes": (self.episodes >= 1, ">= 1"),
             "max_steps": (self.max_steps >= 1, ">= 1"),
             "max_env_steps": (self.max_env_steps >= 0, ">= 0"),
@@ -270,6 +285,7 @@ def add_config_arguments(
             "collision": COLLISION_READINGS,
             "loop": LOOPS,
             "logger": LOGGERS,
+            "observation": OBSERVATIONS,
         }
     for f in fields(cls):
         default = f.default if f.default is not MISSING else f.default_factory()

@@ -8,7 +8,9 @@ so a policy written for one runs on the other:
 
 | key | shape | dtype |
 |---|---|---|
-| ("robot", "observation") | [*B, 1, 8] (12 with `diagonals`) | float32, in [0, 1] |
+| ("robot", "observation") | [*B, 1, D] | float32: D = 8 in [0, 1] ("paper"), 12 ("diagonals"), C (2R+1)^2 + F in [-1, 1] ("local") |
+| ("robot", "window") | [*B, 1, C, 2R+1, 2R+1] | float32 in [-1, 1], "local" only: the observation's window, [channel, x + R, y + R] |
+| ("robot", "features") | [*B, 1, F] | float32 in [-1, 1], "local" only: the entries after the window |
 | ("robot", "action") | [*B, 1] | int64, 0..n-1 (`Categorical(n)`, n = `actions`: 4 default, 5, 8, 9) |
 | ("robot", "reward") | [*B, 1, 1] | float32 |
 | ("robot", "done" / "terminated" / "truncated") | [*B, 1, 1] | bool |
@@ -137,13 +139,14 @@ class NavEnv(EnvBase):
             torch.Size((*batch_size, 1)),
             torch.Size((*batch_size, self.n_obstacles)),
         )
+        self._local = "window" if self.params.observation == "local" else None
         self._make_specs()
         self._reset_keys = list(self.reset_keys)  # the property sorts the done keys on every call
         # What changes every step lives on a plain namespace: EnvBase (an nn.Module) makes every
         # attribute assignment on the env itself cost microseconds.
         self._live = SimpleNamespace(
             state=None,  # core.State of the n_envs environments (flat batch)
-            robot_obs=None,  # (n_envs, 8) float32, the observations of the last step or reset
+            robot_obs=None,  # (n_envs, D) float32, the observations of the last step or reset
             obstacle_obs=None,  # (n_envs, K, 8 + k) float32, also read by the built-in obstacle policy
             finished=np.ones(self.n_envs, dtype=bool),  # the episode ended: reset before stepping
         )
@@ -161,14 +164,22 @@ class NavEnv(EnvBase):
 
     def _make_specs(self) -> None:
         B, K, k, dev = self.batch_size, self.n_obstacles, self.speed, self.device
-        robot_obs = Bounded(0.0, 1.0, (*B, 1, core.robot_obs_dim(self.params)), dtype=torch.float32, device=dev)
+        low = core.robot_obs_low(self.params)
+        robot_obs = Bounded(low, 1.0, (*B, 1, core.robot_obs_dim(self.params)), dtype=torch.float32, device=dev)
+        local = {}
+        if self.params.observation == "local":  # the same numbers, shaped for a CNN
+            c, side = len(core.local_channels(self.params)), core.window_side(self.params)
+            local["window"] = Bounded(-1.0, 1.0, (*B, 1, c, side, side), dtype=torch.float32, device=dev)
+            local["features"] = Bounded(
+                -1.0, 1.0, (*B, 1, len(core.local_features(self.params))), dtype=torch.float32, device=dev
+            )
         info = Composite(
             # float32, as PettingZooWrapper stores every info value
             outcome=Unbounded((*B, 1), dtype=torch.float32, device=dev),
             t=Unbounded((*B, 1), dtype=torch.float32, device=dev),
             shape=(*B, 1),
         )
-        obs = {ROBOT: Composite(observation=robot_obs, info=info, shape=(*B, 1))}
+        obs = {ROBOT: Composite(observation=robot_obs, info=info, **local, shape=(*B, 1))}
         choice = Categorical if self.categorical_actions else OneHot
         n = self.params.actions
         robot_action = choice(n, _action_shape((*B, 1), n, choice), device=dev, dtype=torch.int64)
@@ -344,6 +355,10 @@ class NavEnv(EnvBase):
             "t": torch.from_numpy(self._live.state.t.astype(np.float32)).view(*B, 1),
         }
         robot = {"observation": torch.from_numpy(robot_obs).view(*B, 1, robot_obs.shape[-1])}
+        if self._local is not None:  # views of the same memory, shaped for a CNN
+            window, features = core.split_local(self.params, robot_obs)
+            robot["window"] = torch.from_numpy(window).view(*B, 1, *window.shape[1:])
+            robot["features"] = torch.from_numpy(features).view(*B, 1, features.shape[-1])
         robot.update(flags((*B, 1, 1), 1))
         robot["info"] = new(info, batch_size=self._robot_shape, device=cpu)
         if reward is not None:

@@ -65,10 +65,19 @@ def robot_transitions(data):
 
 def scenario_overrides(cfg: TrainConfig) -> dict:
     """What a run changes in every scenario it plays (the training map and the test maps): the
-    config's episode length and world options (action set, collision reading, diagonal sensing if
-    set), then its `scenario_overrides`."""
-    overrides = {"max_steps": cfg.max_steps, "actions": cfg.actions, "collision": cfg.collision}
-    overrides |= {"diagonals": True} if cfg.diagonals else {}
+    config's episode length and world options (action set, collision reading, observation and
+    sensor noise), then its `scenario_overrides`."""
+    overrides = {
+        "max_steps": cfg.max_steps,
+        "actions": cfg.actions,
+        "collision": cfg.collision,
+        "observation": "diagonals" if cfg.diagonals else cfg.observation,
+        "sensing_radius": cfg.sensing_radius or None,
+        "observe_speed": cfg.observe_speed,
+        "observe_goal_field": cfg.observe_goal_field,
+        "lidar_noise": cfg.lidar_noise,
+        "map_noise": cfg.map_noise,
+    }
     return overrides | cfg.scenario_overrides
 
 

@@ -1,6 +1,7 @@
 """docs/env-spec.md stays true: its code runs and its worked examples hold."""
 
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -75,3 +76,22 @@ def test_the_collision_readings_example():
         result = step1(params, state, core.Action.RIGHT, submoves(params, [d, d, d]))
         assert [tuple(int(v) for v in c[0]) for c in result.trajectory[0]] == track
         assert result.outcome[0] == outcome
+
+
+def test_the_local_observation_example():
+    params, state = world(
+        """
+        ...G
+        .#..
+        .0..
+        R...
+        """
+    )
+    params = replace(params, observation="local", sensing_radius=1)
+    robot_obs, _ = core.observe(params, state)
+    assert robot_obs.shape == (1, 31)
+    window, features = core.split_local(params, robot_obs)
+    drawn = [np.flipud(layer.T).astype(int).tolist() for layer in window[0]]  # top row first, x left to right
+    assert drawn[0] == [[1, 0, 0], [1, 0, 0], [1, 1, 1]]
+    assert drawn[1] == drawn[2] == [[0, 0, 1], [0, 0, 0], [0, 0, 0]]
+    assert features[0].tolist() == [0.75, 0.75, 0.0, 0.0]

@@ -101,6 +101,8 @@ def pettingzoo_run(scenario, seed: int, table: np.ndarray, **overrides) -> dict:
         ("B", 2, {"actions": 5, "collision": "end", "speed": 2}),
         ("C", 2, {"actions": 8}),
         ("A", 2, {"actions": 9, "collision": "enter", "max_steps": 20}),
+        ("train", 2, {"observation": "local", "observe_goal_field": True, "map_noise": 0.2, "actions": 5}),
+        ("C", 2, {"lidar_noise": 0.3, "speed": 2}),
     ],
 )
 def test_same_trajectories_as_the_pettingzoo_env(scenario, batch, overrides):
