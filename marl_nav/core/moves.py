@@ -3,20 +3,16 @@ goal field and every planner use it.
 
 `robot_move_jit` is the compiled rule; `robot_move` (one move), `move_table` (every cell and
 action) and `goal_distances` (the static shortest-path distance to the goal under these moves)
-are its Python faces.
+are its Python faces. They take the batch's `Params` (marl_nav.core.world, which imports this
+module, so no type hint names it here) for its action set.
 """
 
 from __future__ import annotations
-
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
 
 from marl_nav.core.constants import ACTION_SETS, Outcome, action_deltas, describe_actions
-
-if TYPE_CHECKING:
-    from marl_nav.core.world import Params
 
 _RUNNING, _SUCCESS = np.int8(Outcome.RUNNING), np.int8(Outcome.SUCCESS)
 _STATIC, _OFF_GRID = np.int8(Outcome.COLLISION_STATIC), np.int8(Outcome.COLLISION_OFF_GRID)
@@ -40,7 +36,7 @@ def robot_move_jit(walls, b, gx, gy, x, y, dx, dy):
     return nx, ny, outcome
 
 
-def robot_move(params: Params, walls: np.ndarray, goal, cell, action: int) -> tuple[tuple[int, int], Outcome]:
+def robot_move(params, walls: np.ndarray, goal, cell, action: int) -> tuple[tuple[int, int], Outcome]:
     """Where the robot's `action` takes it from `cell` on `walls` (W, H), by the static rules of
     `core.step` (rule 1): ((x, y), outcome) with outcome RUNNING (moved, or waited), SUCCESS (onto
     `goal`), COLLISION_OFF_GRID or COLLISION_STATIC (a wall, or a diagonal past a wall on either
@@ -66,7 +62,7 @@ def _table_kernel(walls, goal, deltas, cells, outcomes):
                     outcomes[b, x, y, a] = outcome
 
 
-def move_table(params: Params, walls: np.ndarray, goal) -> tuple[np.ndarray, np.ndarray]:
+def move_table(params, walls: np.ndarray, goal) -> tuple[np.ndarray, np.ndarray]:
     """`robot_move` for every cell and action at once: (cells (..., W, H, n, 2) int64, outcomes
     (..., W, H, n) int8), for `walls` (W, H) and `goal` (2,), or a batch (B, W, H) and (B, 2).
     Wall cells get entries too (as if the robot stood there); callers ignore them."""
@@ -106,7 +102,7 @@ def _distance_kernel(walls, goal, deltas, dist, queue):
                     tail += 1
 
 
-def goal_distances(params: Params, walls: np.ndarray, goal) -> np.ndarray:
+def goal_distances(params, walls: np.ndarray, goal) -> np.ndarray:
     """(B, W, H) int32: the fewest robot moves (of the `params.actions` set, by `robot_move`'s rule,
     dynamic obstacles ignored) from each cell to the goal; -1 on walls and cells with no path.
     `walls` (B, W, H), `goal` (B, 2)."""
