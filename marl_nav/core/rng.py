@@ -18,10 +18,11 @@ _ONE = np.uint64(1)
 # seed a at counter b equalled that of seed b at counter a, and every seed s met mix(0) at counter s.
 _COUNTER_SALT = np.uint64(0xD1B54A32D192ED03)
 _TO_UNIT = np.float32(2.0**-24)
-# The robot's sensor noise draws from streams of its own (other salts): it never shifts the
-# obstacles' numbers, so noise cannot change a seed's obstacle trajectories.
-LIDAR_SALT = np.uint64(0x8CB92BA72F3D8DD7)
-MAP_SALT = np.uint64(0x5851F42D4C957F2D)
+# The robot's sensor noise draws from streams of its own (salts unlike the obstacle noise's, the
+# waypoints' and the mixtures'): it never shifts the obstacles' numbers, so noise cannot change a
+# seed's obstacle trajectories.
+LIDAR_SALT = np.uint64(0xA0761D6478BD642F)
+MAP_SALT = np.uint64(0xE7037ED1A0B428DB)
 _LOW24 = np.uint64(0xFFFFFF)
 
 

@@ -78,8 +78,17 @@ class State:
     obstacles: np.ndarray  # (B, K, 2) int64, dynamic obstacles
     key: np.ndarray  # (B,) uint64, episode key of the obstacle noise
     t: np.ndarray  # (B,) int64, robot steps taken this episode
-    previous: np.ndarray  # (B, K, 2) int64, the obstacles' cells at the start of the last step (at reset: now)
-    goal_distance: np.ndarray  # (B, W, H) int32, static robot moves to the goal (-1: wall or no path)
+    # Built by `make_state` / `Scenario.initial_state`; a State built field by field without them
+    # gets previous = obstacles and the distances of the paper's 4 moves.
+    previous: np.ndarray = None  # (B, K, 2) int64, the obstacles' cells at the start of the last step (at reset: now)
+    goal_distance: np.ndarray = None  # (B, W, H) int32, static robot moves to the goal (-1: wall or no path)
+
+    def __post_init__(self):
+        if self.previous is None:
+            self.previous = self.obstacles.copy()
+        if self.goal_distance is None:
+            params = Params(width=self.walls.shape[1], height=self.walls.shape[2], n_obstacles=self.obstacles.shape[1])
+            self.goal_distance = goal_distances(params, self.walls, self.goal)
 
     @property
     def batch_size(self) -> int:
