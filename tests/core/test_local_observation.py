@@ -206,8 +206,9 @@ def test_noise_never_changes_the_obstacles(noise):
 
 def test_every_random_stream_has_its_own_salt():
     # two streams with one salt would give equal numbers wherever their counters meet
-    from marl_nav.core import rng, waypoints
+    from marl_nav.core import rng
+    from marl_nav.core.waypoints import WAYPOINT_SALT
     from marl_nav.policies.obstacles import Mixture
 
-    salts = [rng._COUNTER_SALT, rng.LIDAR_SALT, rng.MAP_SALT, waypoints.WAYPOINT_SALT, Mixture.MEMBER_SALT]
+    salts = [rng._COUNTER_SALT, rng.LIDAR_SALT, rng.MAP_SALT, WAYPOINT_SALT, Mixture.MEMBER_SALT]
     assert len({int(s) for s in salts}) == len(salts)
