@@ -22,6 +22,7 @@ Adding an objective is a function and one decorator:
 import numpy as np
 
 from marl_nav import core
+from marl_nav.core.waypoints import waypoint_cells
 from marl_nav.objectives import Transition, register
 
 
@@ -84,8 +85,7 @@ class Transition:
 
     def waypoints(self) -> np.ndarray:
         """(B, K, 2): the obstacles' waypoints during this step (`core.waypoints` at its t)."""
-        state = core.State(self.walls, self.goal, self.robot, self.obstacles, self.key, self.t)
-        return core.waypoints(state, t=self.t)
+        return waypoint_cells(self.walls, self.goal, self.key, self.t, self.obstacles.shape[1])
 
 
 def manhattan(cells: np.ndarray, targets: np.ndarray) -> np.ndarray:

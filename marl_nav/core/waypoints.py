@@ -58,14 +58,18 @@ def _waypoint_kernel(walls, goal, key, t, n_obstacles, period, out):
 
 def waypoints(state: State, t: np.ndarray | None = None, period: int = WAYPOINT_PERIOD) -> np.ndarray:
     """(B, K, 2) int64: every obstacle's waypoint cell at step `t` (default `state.t`, the coming step)."""
-    batch, n_obstacles = state.obstacles.shape[:2]
+    steps = state.t if t is None else t
+    return waypoint_cells(state.walls, state.goal, state.key, steps, state.obstacles.shape[1], period)
+
+
+def waypoint_cells(walls, goal, key, t, n_obstacles: int, period: int = WAYPOINT_PERIOD) -> np.ndarray:
+    """`waypoints` from the arrays it reads: walls (B, W, H), goal (B, 2), key (B,), t (B,) or a scalar."""
     if period < 1:
         raise ValueError(f"waypoint period must be >= 1 robot step, got {period!r}")
-    steps = state.t if t is None else np.broadcast_to(np.asarray(t, dtype=np.int64), (batch,))
+    batch = len(walls)
+    steps = np.ascontiguousarray(np.broadcast_to(np.asarray(t, dtype=np.int64), (batch,)))
     out = np.zeros((batch, n_obstacles, 2), dtype=np.int64)
-    _waypoint_kernel(
-        state.walls, state.goal, state.key, np.ascontiguousarray(steps, dtype=np.int64), n_obstacles, period, out
-    )
+    _waypoint_kernel(walls, goal, np.ascontiguousarray(key, dtype=np.uint64), steps, n_obstacles, period, out)
     return out
 
 
