@@ -22,7 +22,6 @@ Adding an objective is a function and one decorator:
 import numpy as np
 
 from marl_nav import core
-from marl_nav.core.waypoints import waypoint_cells
 from marl_nav.objectives import Transition, register
 
 
@@ -41,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from marl_nav import core
+from marl_nav.core.waypoints import waypoint_cells
 
 
 @dataclass
