@@ -43,7 +43,6 @@ The top line of the map is y = H - 1 (y points up), the first column is x = 0.
 from __future__ import annotations
 
 import tomllib
-from collections import deque
 from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
 from importlib import resources
@@ -63,6 +62,7 @@ from marl_nav.core import (
     make_state,
     seed_to_key,
 )
+from marl_nav.core.moves import distances_to
 
 SCENARIO_DIR = Path(str(resources.files("marl_nav.scenarios")))  # package data: the shipped TOML files
 SYMBOLS = {".": "free", "#": "static obstacle", "S": "start", "G": "goal", "o": "dynamic obstacle"}
@@ -253,23 +253,25 @@ def reachable(walls: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) 
 def shortest_path_length(walls: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> int | None:
     """Fewest 4-connected moves from start to goal around the static obstacles (None: no path).
 
-    Breadth-first search over the free cells; dynamic obstacles are ignored, so this is a lower
-    bound on any episode's successful step count.
+    Breadth-first search over the free cells (the core's compiled search, from the goal: the
+    moves are symmetric); dynamic obstacles are ignored, so this is a lower bound on any
+    episode's successful step count. A start on a wall may still step off it, a goal on a wall
+    is never reached (as a search from the start finds).
     """
-    w, h = walls.shape
+    walls = np.asarray(walls, dtype=bool)
     start, goal = tuple(int(v) for v in start), tuple(int(v) for v in goal)
-    dist = np.full(walls.shape, -1, dtype=np.int64)
-    dist[start] = 0
-    queue = deque([start])
-    while queue:
-        x, y = queue.popleft()
-        if (x, y) == goal:
-            return int(dist[x, y])
-        for nx, ny in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)):
-            if 0 <= nx < w and 0 <= ny < h and not walls[nx, ny] and dist[nx, ny] < 0:
-                dist[nx, ny] = dist[x, y] + 1
-                queue.append((nx, ny))
-    return None
+    w, h = walls.shape
+    if start == goal:
+        return 0
+    if not (0 <= goal[0] < w and 0 <= goal[1] < h) or walls[goal]:
+        return None
+    dist = distances_to(walls[None], [goal], 4)[0]
+    if not walls[start]:
+        return int(dist[start]) if dist[start] >= 0 else None
+    x, y = start
+    around = [dist[c] for c in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)) if 0 <= c[0] < w and 0 <= c[1] < h]
+    reached = [d for d in around if d >= 0]
+    return int(min(reached)) + 1 if reached else None
 
 
 # ---------------------------------------------------------------------------------------------

@@ -106,8 +106,13 @@ def goal_distances(params, walls: np.ndarray, goal) -> np.ndarray:
     """(B, W, H) int32: the fewest robot moves (of the `params.actions` set, by `robot_move`'s rule,
     dynamic obstacles ignored) from each cell to the goal; -1 on walls and cells with no path.
     `walls` (B, W, H), `goal` (B, 2)."""
+    return distances_to(walls, goal, params.actions)
+
+
+def distances_to(walls: np.ndarray, goal, actions: int = 4) -> np.ndarray:
+    """`goal_distances` for an action set given by its size (4: the 4-connected moves)."""
     walls = np.ascontiguousarray(walls, dtype=np.bool_)
     goal = np.ascontiguousarray(np.asarray(goal, dtype=np.int64).reshape(-1, 2))
     dist = np.empty(walls.shape, dtype=np.int32)
-    _distance_kernel(walls, goal, DELTAS[params.actions], dist, np.empty(walls.shape[1] * walls.shape[2], np.int64))
+    _distance_kernel(walls, goal, DELTAS[actions], dist, np.empty(walls.shape[1] * walls.shape[2], np.int64))
     return dist
