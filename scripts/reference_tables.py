@@ -7,7 +7,8 @@ action set; the action set from the file's meta), and prints one row per map (or
 and the mean steps of the successful episodes, for 4 and for 5 actions side by side, and the
 change of the success rate. A cell that no file holds is printed as "not measured", so a partial
 table says so; nothing is computed here that the harness did not write, except the difference
-of two rates.
+of two rates. `--compact` prints success only, one row per planner and one column per map or
+speed, "4 actions / 5 actions" in each cell ("-": not measured).
 
     python scripts/reference_tables.py results/t1-a4/table1.json results/t1-a5/table1.json
     python scripts/reference_tables.py --rows speed --scenario B results/t2-a*/table2.json
@@ -77,6 +78,20 @@ def table(cells: dict, rows: list[tuple[str, int]], row_label: str, planners: tu
     return "\n".join(lines)
 
 
+def compact(cells: dict, rows: list[tuple[str, int]], row_label: str, planners: tuple[str, ...]) -> str:
+    """One row per planner, one column per map or speed: success with 4 actions / with 5 actions."""
+    names = [f"{k}x" if row_label == "speed" else s for s, k in rows]
+    lines = ["| planner | " + " | ".join(names) + " |", "|" + "---|" * (len(names) + 1)]
+    for planner in planners:
+        row = []
+        for scenario, speed in rows:
+            by_actions = [cells.get((scenario, speed, planner, a)) for a in ACTION_SETS]
+            row.append(" / ".join("-" if c is None else rate(c["success"], interval=False) for c in by_actions))
+        if any(r != "-" + " / -" * (len(ACTION_SETS) - 1) for r in row):
+            lines.append(f"| {planner} | " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("files", type=Path, nargs="+", help="table1.json, table2.json or unseen.json files")
@@ -84,6 +99,9 @@ def main(argv: list[str] | None = None) -> None:
         "--rows", choices=("scenario", "speed"), default="scenario", help="one row per map or per speed"
     )
     parser.add_argument("--scenario", default="B", help="with --rows speed: the map (default B)")
+    parser.add_argument(
+        "--compact", action="store_true", help="success only: a row per planner, '4 actions / 5 actions' per cell"
+    )
     parser.add_argument("--planners", default=",".join(PLANNERS), help="comma-separated, in row order")
     args = parser.parse_args(argv)
     cells = load_cells(args.files)
@@ -93,7 +111,7 @@ def main(argv: list[str] | None = None) -> None:
         rows = [(args.scenario, k) for k in speeds]
     else:
         rows = [(s, 1) for s in dict.fromkeys(s for s, k, _, _ in cells if k == 1)]
-    print(table(cells, rows, args.rows, planners))
+    print((compact if args.compact else table)(cells, rows, args.rows, planners))
 
 
 if __name__ == "__main__":
