@@ -62,20 +62,53 @@ def check_format(obj: dict, path: Path, fmt: str, keys: tuple[str, ...]) -> None
         raise CheckpointError(f"{path}: missing entries {', '.join(missing)}")
 
 
-def q_network(obs_dim: int, n_actions: int, hidden: tuple[int, ...]) -> MLP:
-    """The Q-network: an MLP obs_dim - hidden... - n_actions with ReLU (paper 8-128-64-4), linear output."""
+def q_network(obs_dim: int, n_actions: int, hidden: tuple[int, ...], dueling: bool = False) -> nn.Module:
+    """The Q-network: an MLP obs_dim - hidden... - n_actions with ReLU (paper 8-128-64-4), linear
+    output; with `dueling`, the same trunk under a value and an advantage head (`DuelingQNet`)."""
+    if dueling:
+        return DuelingQNet(obs_dim, n_actions, hidden)
     return MLP(in_features=obs_dim, out_features=n_actions, num_cells=list(hidden), activation_class=nn.ReLU)
+
+
+class DuelingQNet(nn.Module):
+    """Dueling Q-network (Wang et al. 2016): Q(s, a) = V(s) + A(s, a) - mean_a A(s, a).
+
+    `trunk` is an MLP obs_dim - hidden... with ReLU after every layer; `value` (hidden[-1] -> 1)
+    and `advantage` (hidden[-1] -> n_actions) are linear heads. The advantage head is the last
+    `nn.Linear` of `modules()`, so its width is the number of actions, as for a plain MLP.
+    """
+
+    def __init__(self, obs_dim: int, n_actions: int, hidden: tuple[int, ...]):
+        super().__init__()
+        *inner, last = (int(h) for h in hidden)
+        self.trunk = MLP(
+            in_features=obs_dim,
+            out_features=last,
+            num_cells=inner,
+            activation_class=nn.ReLU,
+            activate_last_layer=True,
+        )
+        self.value = nn.Linear(last, 1)
+        self.advantage = nn.Linear(last, n_actions)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        h = self.trunk(obs)
+        advantage = self.advantage(h)
+        return self.value(h) + advantage - advantage.mean(-1, keepdim=True)
 
 
 def model_payload(q_net: nn.Module) -> dict:
     """What `model.pt` holds: the layer sizes and a copy of the weights."""
     layers = [m for m in q_net.modules() if isinstance(m, nn.Linear)]
+    dueling = isinstance(q_net, DuelingQNet)
+    hidden = [m.out_features for m in (q_net.trunk.modules() if dueling else layers[:-1]) if isinstance(m, nn.Linear)]
     return {
         "format": MODEL_FORMAT,
         "version": VERSION,
         "obs_dim": layers[0].in_features,
         "n_actions": layers[-1].out_features,
-        "hidden": [m.out_features for m in layers[:-1]],
+        "hidden": hidden,
+        **({"dueling": True} if dueling else {}),  # absent for a plain MLP: its files stay as they were
         "state_dict": {k: v.detach().clone() for k, v in q_net.state_dict().items()},
     }
 
@@ -100,12 +133,14 @@ def load_model(path: str | Path) -> nn.Module:
 def model_from_payload(obj: dict, path: Path) -> nn.Module:
     """The MLP (eval mode) of a model payload as `model_payload` makes it; errors name `path`."""
     check_format(obj, path, MODEL_FORMAT, ("obs_dim", "n_actions", "hidden", "state_dict"))
-    net = q_network(obj["obs_dim"], obj["n_actions"], tuple(obj["hidden"]))
+    dueling = bool(obj.get("dueling", False))
+    net = q_network(obj["obs_dim"], obj["n_actions"], tuple(obj["hidden"]), dueling)
     try:
         net.load_state_dict(obj["state_dict"])
     except RuntimeError as err:
+        kind = "a dueling MLP" if dueling else "an MLP"
         raise CheckpointError(
-            f"{path}: weights do not fit an MLP {obj['hidden']}: {str(err).splitlines()[0]}"
+            f"{path}: weights do not fit {kind} {obj['hidden']}: {str(err).splitlines()[0]}"
         ) from None
     return net.eval()
 

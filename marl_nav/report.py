@@ -145,8 +145,10 @@ def write_report(
     meta: dict,
     figures: dict[str, str],
     files: Sequence[str],
+    table3_summaries: Sequence[dict] = (),
 ) -> Path:
-    """The reproduction report: setup, Table 1, Table 2, figures (relative paths), result files."""
+    """The reproduction report: setup, Table 1, Table 2, Table 3 (the unseen suite, if given),
+    figures (relative paths), result files."""
     from marl_nav.files import atomic_write_text
 
     oracle_rows = [s for s in table1_summaries if s["planner"] == "oracle"]
@@ -176,6 +178,16 @@ def write_report(
         table2_details(table2_summaries),
         "",
     ]
+    if table3_summaries:
+        lines += [
+            "## Table 3: the unseen suite (obstacles at the robot's speed)",
+            "",
+            "The hand-made maps of `scenarios/unseen/` on the test seeds, and `generated`: the training"
+            " generator's layouts on the frozen seeds 3_000_000 + i, one episode each (docs/evaluation.md).",
+            "",
+            table1(table3_summaries, paper=False),
+            "",
+        ]
     if figures:
         lines += ["## Figures", ""]
         for caption, rel in figures.items():

@@ -19,7 +19,12 @@ import numpy as np
 
 
 class Planner:
-    """Base class of robot planners."""
+    """Base class of robot planners.
+
+    A planner that needs scenario settings other than a scenario's own (a learned planner's
+    observation layout and action set) names them in a `scenario_overrides` dict attribute;
+    `scenario_for` applies them.
+    """
 
     name = "base"
 
@@ -41,3 +46,10 @@ class RandomPlanner(Planner):
 
     def act(self, observation, state) -> int:
         return int(self.rng.integers(self.n_actions))
+
+
+def scenario_for(scenario, planner):
+    """`scenario` with the settings `planner` plays with: its `scenario_overrides` (a learned
+    planner's observation layout and action set), if any; else `scenario` itself."""
+    own = getattr(planner, "scenario_overrides", None)
+    return scenario.with_overrides(**own) if own else scenario

@@ -46,6 +46,34 @@ def _dqn(checkpoint: str | None = None) -> Planner:
 PLANNERS["dqn"] = _dqn
 
 
+def _robust(checkpoint: str | None = None) -> Planner:
+    from marl_nav.policies.robust import RobustPlanner  # torch only when asked for
+
+    return RobustPlanner(checkpoint)
+
+
+PLANNERS["robust"] = _robust
+
+# Learned planners and their shipped run folders (policies/checkpoints/<folder>): `reproduce`
+# evaluates every one whose folder is shipped. A learned planner that reads another observation
+# than the scenario's default says which in its `scenario_overrides` (observation layout and
+# action set, e.g. `marl_nav.policies.robust.LearnedLayout`); the evaluation harness applies them
+# to that planner's episodes only. A new one (e.g. `ppo`) adds its factory to PLANNERS and its
+# folder here.
+SHIPPED = {"dqn": "paper-s0", "robust": "robust", "ppo": "ppo"}
+
+
+def shipped(name: str) -> bool:
+    """Whether planner `name` is registered and, if learned, its default checkpoint is shipped."""
+    if name not in PLANNERS:
+        return False
+    if name not in SHIPPED:
+        return True
+    from importlib import resources
+
+    return (resources.files("marl_nav.policies") / "checkpoints" / SHIPPED[name]).is_dir()
+
+
 def planner_names() -> list[str]:
     """Registered planner names, sorted."""
     return sorted(PLANNERS)

@@ -16,26 +16,28 @@ def _is_image(path, magic):
     return len(data) > 1000 and data.startswith(magic)
 
 
-def test_reproduce_writes_a_report_with_both_tables(tmp_path):
+def test_reproduce_writes_a_report_with_the_three_tables(tmp_path):
+    from marl_nav.commands.reproduce import default_planners
+
     out = tmp_path / "rep"
-    # the default planners (dqn from the shipped checkpoint, dwa, astar, oracle) and one more
+    # the default planners (the shipped learned ones, dwa, astar, oracle) and one more
+    planners = (*default_planners(), "random")
+    assert {"dqn", "dwa", "astar", "oracle"} <= set(planners)
     cmd = [sys.executable, "-m", "marl_nav.cli", "reproduce", "--policy", "random"]
     cmd += ["--episodes", "3", "--workers", "1", "--speeds", "1-2", "--quiet", "--out", str(out)]
-    run = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr
     assert f"report: {out / 'report.md'}" in run.stdout
     report = (out / "report.md").read_text()
-    assert "## Table 1" in report and "## Table 2" in report
+    assert "## Table 1" in report and "## Table 2" in report and "## Table 3" in report
     for name in "ABCD":
-        for planner in ("dqn", "dwa", "astar", "oracle", "random"):
+        for planner in planners:
             assert f"| {name}   | {planner} " in report
     assert "| 1x " in report and "| 2x " in report
     assert "10/10" in report  # the paper's numbers stand beside ours
     assert "Oracle bound" in report
     t1 = json.loads((out / "table1.json").read_text())
-    assert {(c["scenario"], c["planner"]) for c in t1["cells"]} == {
-        (s, p) for s in "ABCD" for p in ("dqn", "dwa", "astar", "oracle", "random")
-    }
+    assert {(c["scenario"], c["planner"]) for c in t1["cells"]} == {(s, p) for s in "ABCD" for p in planners}
     # the oracle bounds the others on the same seeds
     by = {(c["scenario"], c["planner"]): c for c in t1["cells"]}
     for s in "ABCD":
@@ -49,8 +51,15 @@ def test_reproduce_writes_a_report_with_both_tables(tmp_path):
         assert _is_image(out / name, PNG), name
         assert f"]({name})" in report  # embedded
     gifs = sorted(out.glob("*.gif"))
-    assert len(gifs) == 5 and all(_is_image(g, GIF) for g in gifs)
-    for name in ("table1.csv", "table2.csv"):
+    assert len(gifs) == len(planners) and all(_is_image(g, GIF) for g in gifs)
+    # Table 3: every planner on every map of the unseen suite and the generated set
+    from marl_nav.evaluation.suites import unseen_maps
+
+    t3 = json.loads((out / "table3.json").read_text())
+    maps = {name.split("/")[-1] for name in unseen_maps()} | {"generated"}
+    assert {c["planner"] for c in t3["cells"]} == set(planners)
+    assert {c["scenario"] for c in t3["cells"]} == maps
+    for name in ("table1.csv", "table2.csv", "table3.csv"):
         assert (out / name).read_text().startswith("scenario,planner,speed")
 
 

@@ -50,12 +50,14 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def add_eval_arguments(p: argparse.ArgumentParser, default_out: str) -> None:
+def add_eval_arguments(
+    p: argparse.ArgumentParser, default_out: str, default_planners: tuple[str, ...] = DEFAULT_PLANNERS
+) -> None:
     """Options of every evaluating command: planners, episodes, workers, output folder."""
     p.add_argument(
         "--planners",
-        default=",".join(DEFAULT_PLANNERS),
-        help=f"comma-separated planners to evaluate (default {','.join(DEFAULT_PLANNERS)}); see marl_nav.policies.registry",
+        default=",".join(default_planners),
+        help=f"comma-separated planners to evaluate (default {','.join(default_planners)}); see marl_nav.policies.registry",
     )
     p.add_argument(
         "--policy",

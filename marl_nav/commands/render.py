@@ -65,10 +65,12 @@ def add_parser(subparsers) -> None:
 
 
 def play(scenario, planner, seed: int, frames: bool = False):
-    """One episode with the PettingZoo env (`marl_nav.run_episode`), optionally with RGB frames."""
+    """One episode with the PettingZoo env (`marl_nav.run_episode`), optionally with RGB frames;
+    the scenario gets the planner's own settings (a learned planner's observation and actions)."""
     from marl_nav import parallel_env, run_episode
+    from marl_nav.policies.planner import scenario_for
 
-    env = parallel_env(scenario, render_mode="rgb_array" if frames else None)
+    env = parallel_env(scenario_for(scenario, planner), render_mode="rgb_array" if frames else None)
     return run_episode(env, planner, seed=seed, record_frames=frames)
 
 

@@ -1,20 +1,26 @@
-"""`marl-nav reproduce`: the paper's Tables 1 and 2 and Figs. 5 and 6, in one folder with a report.
+"""`marl-nav reproduce`: the paper's Tables 1 and 2 and Figs. 5 and 6, the unseen suite as Table 3,
+in one folder with a report.
 
 ```
-marl-nav reproduce                       # shipped checkpoint, 1000 episodes per cell
+marl-nav reproduce                       # shipped checkpoints, 1000 episodes per cell
 marl-nav reproduce --episodes 10         # the paper's protocol, a few seconds
 marl-nav reproduce --train               # train the DQN first (paper protocol), then evaluate it
+marl-nav reproduce --no-unseen           # Tables 1 and 2 only
 ```
 
-Runs `compare` (maps A-D) and `stress` (one map, speeds 1x..6x) for dqn, dwa, astar and oracle
-on the frozen test seeds, in one pass over a pool of worker processes (a cell both tables share,
-the stress map at 1x, is played once), renders the figures and writes to --out:
-`report.md`, `table1.{json,csv}`, `table2.{json,csv}`, `stress.png`, `environments.png`,
-`trajectories.png` and one GIF per planner.
+Runs `compare` (maps A-D), `stress` (one map, speeds 1x..6x) and `compare --suite unseen`
+(Table 3) for the shipped learned planners (dqn, and robust and ppo when their checkpoints are
+shipped: `marl_nav.policies.registry.SHIPPED`), dwa, astar and oracle on the frozen test seeds,
+in one pass over a pool of worker processes (a cell two tables share, the stress map at 1x, is
+played once). A learned planner plays with its own observation layout and action set (its
+`scenario_overrides`); the others with the maps' own settings. Renders the figures and writes
+to --out: `report.md`, `table1.{json,csv}`, `table2.{json,csv}`, `table3.{json,csv}`,
+`stress.png`, `environments.png`, `trajectories.png` and one GIF per planner.
 """
 
 from __future__ import annotations
 
+import argparse
 import platform
 import time
 from pathlib import Path
@@ -30,6 +36,16 @@ from marl_nav.commands.compare import (
     split_names,
 )
 from marl_nav.commands.stress import DEFAULT_SCENARIO, DEFAULT_SPEEDS, parse_speeds
+
+# Every planner of the reproduction, in table order; the learned ones only when shipped.
+REPRODUCE_PLANNERS = ("dqn", "robust", "ppo", "dwa", "astar", "oracle")
+
+
+def default_planners() -> tuple[str, ...]:
+    """`REPRODUCE_PLANNERS` that are registered and (learned ones) have their checkpoint shipped."""
+    from marl_nav.policies.registry import shipped
+
+    return tuple(name for name in REPRODUCE_PLANNERS if shipped(name))
 
 
 def add_parser(subparsers) -> None:
@@ -53,7 +69,13 @@ def add_parser(subparsers) -> None:
     p.add_argument(
         "--train-episodes", type=int, default=None, help="with --train: training episodes (default: the paper's 3000)"
     )
-    add_eval_arguments(p, default_out="results/reproduce")
+    p.add_argument(
+        "--unseen",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="Table 3: every planner on the unseen suite (hand-made maps and the generated set; default on)",
+    )
+    add_eval_arguments(p, default_out="results/reproduce", default_planners=default_planners())
     p.set_defaults(func=run)
 
 
@@ -75,6 +97,7 @@ def run(args) -> int:
     from marl_nav.commands.stress import stress_figure
     from marl_nav.evaluation import (
         EVAL_SEED_BASE,
+        UNSEEN_SEED_BASE,
         auto_workers,
         build_planner,
         cell_specs,
@@ -83,6 +106,9 @@ def run(args) -> int:
         summarize_all,
         write_results,
     )
+    from marl_nav.evaluation.cells import planner_scenario_overrides
+    from marl_nav.evaluation.suites import suite_specs
+    from marl_nav.policies.registry import SHIPPED
     from marl_nav.report import table1, table2, write_report
     from marl_nav.scenario import load_scenario
 
@@ -107,7 +133,10 @@ def run(args) -> int:
     specs2 = cell_specs(
         [stress_map], planners, speeds=speeds, planner_kwargs=kwargs, overrides=scenario_overrides(args)
     )
-    unique = {s.key: s for s in [*specs1, *specs2]}
+    specs3 = (
+        suite_specs("unseen", planners, args.episodes, [1], kwargs, scenario_overrides(args)) if args.unseen else []
+    )
+    unique = {s.key: s for s in [*specs1, *specs2, *specs3]}
     workers = args.workers or auto_workers(len(unique) * args.episodes)
     pool = make_pool(workers) if workers > 1 else None
     try:
@@ -125,7 +154,9 @@ def run(args) -> int:
     by_key = dict(zip(unique, cells, strict=True))
     cells1 = [by_key[s.key] for s in specs1]
     cells2 = [by_key[s.key] for s in specs2]
+    cells3 = [by_key[s.key] for s in specs3]
     summaries1, summaries2 = summarize_all(cells1), summarize_all(cells2)
+    summaries3 = summarize_all(cells3) if cells3 else []
     eval_seconds = time.perf_counter() - started
 
     meta = {
@@ -133,10 +164,24 @@ def run(args) -> int:
         "episodes per cell": args.episodes,
         "test seeds": f"{EVAL_SEED_BASE}..{EVAL_SEED_BASE + args.episodes - 1} (the same for every planner)",
         "planners": ", ".join(planners),
-        "dqn checkpoint": kwargs.get("dqn", {}).get("checkpoint", "shipped default") if "dqn" in planners else "-",
+        **{
+            f"{name} checkpoint": kwargs.get(name, {}).get("checkpoint", "shipped default")
+            for name in planners
+            if name in SHIPPED
+        },
+        **{
+            f"{name} plays with": ", ".join(f"{k}={v}" for k, v in own.items())
+            for name in planners
+            if (own := planner_scenario_overrides(name, kwargs.get(name, {})))
+        },
         "Table 1 maps": ", ".join(s.name for s in scenarios),
         "stress scenario": stress_map.name,
         "speeds": ", ".join(f"{k}x" for k in speeds),
+        **(
+            {"Table 3": f"unseen suite; generated set seeds {UNSEEN_SEED_BASE}..{UNSEEN_SEED_BASE + args.episodes - 1}"}
+            if args.unseen
+            else {}
+        ),
         **({"obstacle policy": args.obstacle_policy} if args.obstacle_policy else {}),
         **({"observation": "eq. 1 + 4 diagonal cells (beyond the paper)"} if args.diagonals else {}),
         **({"robot actions": args.actions} if args.actions else {}),
@@ -146,6 +191,8 @@ def run(args) -> int:
     }
     files = write_results(out, "table1", summaries1, cells1, meta)
     files += write_results(out, "table2", summaries2, cells2, meta)
+    if cells3:
+        files += write_results(out, "table3", summaries3, cells3, meta)
 
     figures: dict[str, str] = {}
     if args.train:  # the training curves (paper Figs. 3 and 4), drawn by the training run
@@ -183,9 +230,14 @@ def run(args) -> int:
         make(out / name)
         figures[caption] = name
     meta["wall-clock"] = f"{time.perf_counter() - started:.0f} s (evaluation {eval_seconds:.0f} s)"
-    report = write_report(out / "report.md", summaries1, summaries2, meta, figures, [Path(f).name for f in files])
+    report = write_report(
+        out / "report.md", summaries1, summaries2, meta, figures, [Path(f).name for f in files], summaries3
+    )
     print(table1(summaries1))
     print()
     print(table2(summaries2))
+    if summaries3:
+        print()
+        print(table1(summaries3, paper=False))
     print(f"report: {report}")
     return 0

@@ -118,6 +118,8 @@ def run(args) -> int:
         if v is not None
     } | world_overrides(args)
     planner = make_planner(args.policy, **parse_policy_args(args.policy_arg))
+    # a learned planner's own observation layout and action set (`scenario_overrides`) apply last
+    overrides |= dict(getattr(planner, "scenario_overrides", None) or {})
     env = parallel_env(args.scenario, render_mode="rgb_array" if n_render else None, **overrides)
     s = env.scenario
     print(

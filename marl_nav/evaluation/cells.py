@@ -88,14 +88,24 @@ def _worker_init() -> None:
         os.environ[var] = "1"
 
 
-def _run_chunk(spec: CellSpec, seeds: np.ndarray) -> Episodes:
+def _cached_planner(planner: str | Callable, kwargs: dict):
     # a factory by its repr, not its label: two factories of one name (two runs' networks) are two planners
-    name = spec.planner if isinstance(spec.planner, str) else repr(spec.planner)
-    key = (name, json.dumps(spec.planner_kwargs, sort_keys=True, default=str))
-    planner = _WORKER_PLANNERS.get(key)
-    if planner is None:
-        planner = _WORKER_PLANNERS[key] = build_planner(spec.planner, spec.planner_kwargs)
-    return run_episodes(spec.scenario, planner, seeds)
+    name = planner if isinstance(planner, str) else repr(planner)
+    key = (name, json.dumps(kwargs, sort_keys=True, default=str))
+    built = _WORKER_PLANNERS.get(key)
+    if built is None:
+        built = _WORKER_PLANNERS[key] = build_planner(planner, kwargs)
+    return built
+
+
+def planner_scenario_overrides(planner: str | Callable, kwargs: dict | None = None) -> dict:
+    """The scenario settings a planner plays with (`scenario_overrides`: a learned planner's
+    observation layout and action set); {} for a planner that plays any scenario as it is."""
+    return dict(getattr(_cached_planner(planner, kwargs or {}), "scenario_overrides", None) or {})
+
+
+def _run_chunk(spec: CellSpec, seeds: np.ndarray) -> Episodes:
+    return run_episodes(spec.scenario, _cached_planner(spec.planner, spec.planner_kwargs), seeds)
 
 
 POOL_MIN_EPISODES = 4000  # below this, spawning workers (imports, kernel caches) costs more than it saves
@@ -181,7 +191,11 @@ def cell_specs(
     """The cross product scenario x speed x planner, with each planner's options by name, every cell
     on the seeds from `seed_base`; `overrides` (scenario fields, e.g. the obstacle policy) are
     applied together with each speed, so a learned obstacle policy is checked against the speed it
-    runs at."""
+    runs at. A planner's own `scenario_overrides` (a learned planner's observation layout and
+    action set, `marl_nav.policies.planner.scenario_for`) apply last, to its cells only: the
+    obstacles' trajectories of a seed do not depend on them, so the cells stay paired."""
+    from marl_nav.policies.planner import scenario_for
+
     planner_kwargs = planner_kwargs or {}
     specs = []
     for scenario in scenarios:
@@ -190,5 +204,6 @@ def cell_specs(
             loaded = base.with_overrides(speed=int(speed), **(overrides or {}))
             for planner in planners:
                 options = dict(planner_kwargs.get(planner_label(planner), {}))
-                specs.append(CellSpec(loaded, planner, options, seed_base))
+                own = scenario_for(loaded, _cached_planner(planner, options))
+                specs.append(CellSpec(own, planner, options, seed_base))
     return specs

@@ -11,6 +11,9 @@ Presets:
   episode with floor 0.01 (eq. 6-7), 3000 episodes of at most 200 steps, one env.
 - `improved` (ours, not the paper's): target network, Double DQN, Huber loss, n-step returns,
   prioritized replay and parallel envs; see docs/training.md for why each default was chosen.
+- `robust` (ours): the same learner with a dueling head and more envs, over the local map with
+  the goal field and the speed (`observation = "local"`), the wait action, on randomized tasks;
+  bounded by env steps (`max_env_steps`) rather than episodes (docs/training.md).
 """
 
 from __future__ import annotations
@@ -73,7 +76,9 @@ class JsonConfig:
 class TrainConfig(JsonConfig):
     """Hyper-parameters of one DQN training run (defaults: the paper protocol)."""
 
-    preset: str = _param("paper", "named set of defaults: 'paper' (as written in the paper) or 'improved' (ours)")
+    preset: str = _param(
+        "paper", "named set of defaults: 'paper' (as written in the paper), 'improved' or 'robust' (ours)"
+    )
     scenario: str = _param("train", "scenario to train on: a shipped name (train, A-D) or a TOML path")
     scenario_overrides: dict[str, Any] = field(
         default_factory=dict,
@@ -112,6 +117,7 @@ class TrainConfig(JsonConfig):
     max_steps: int = _param(200, "step limit of an episode (paper T = 200)")
     max_env_steps: int = _param(0, "stop after this many env steps even before --episodes (0: no limit)")
     hidden: tuple[int, ...] = _param((128, 64), "hidden layer sizes of the Q-network MLP (paper 128-64, ReLU)")
+    dueling: bool = _param(False, "dueling Q-network: value and advantage heads over the MLP (paper: one output layer)")
     lr: float = _param(1e-3, "Adam learning rate (paper 0.001)")
     gamma: float = _param(0.95, "discount factor (paper 0.95)")
     buffer_size: int = _param(2000, "replay memory capacity in transitions (paper 2000)")
@@ -218,7 +224,14 @@ class TrainConfig(JsonConfig):
                 )
         if self.loop == "lean":
             # what the lean loop implements: the paper's algorithm, with any sizes and rates
-            lean = {"num_envs": 1, "n_step": 1, "prioritized": False, "eps_schedule": "episode", "target": "none"}
+            lean = {
+                "num_envs": 1,
+                "n_step": 1,
+                "prioritized": False,
+                "eps_schedule": "episode",
+                "target": "none",
+                "dueling": False,
+            }
             beyond = [f"{k}={getattr(self, k)!r}" for k, v in lean.items() if getattr(self, k) != v]
             if beyond:
                 raise ValueError(
@@ -249,6 +262,38 @@ PRESETS: dict[str, dict[str, Any]] = {
         "updates_per_step": 0.25,
         "eps_schedule": "linear",
         "eps_frames": 20_000,
+        "loop": "collector",
+    },
+    # `robust` (ours): the DQN family at its best over the local map with the goal field, wait,
+    # randomized tasks; its values and what each buys are measured in docs/training.md.
+    "robust": {
+        "observation": "local",
+        "sensing_radius": 3,
+        "observe_goal_field": True,
+        "observe_speed": True,
+        "actions": 5,
+        "hidden": (256, 256),
+        "dueling": True,
+        "target": "hard",
+        "target_update": 250,
+        "double_dqn": True,
+        "loss": "smooth_l1",
+        "n_step": 3,
+        "prioritized": True,
+        "num_envs": 64,
+        "buffer_size": 100_000,
+        "batch_size": 128,
+        "learning_starts": 5000,
+        "updates_per_step": 0.0625,
+        "lr": 5e-4,
+        "gamma": 0.97,
+        "eps_schedule": "linear",
+        "eps_frames": 60_000,
+        "episodes": 1_000_000,
+        "max_env_steps": 250_000,
+        "select_every": 5000,
+        "checkpoint_every": 20_000,
+        "compile": False,
         "loop": "collector",
     },
 }

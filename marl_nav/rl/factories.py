@@ -28,7 +28,7 @@ from torchrl.data import (
     TensorDictReplayBuffer,
 )
 from torchrl.envs import MultiStepTransform
-from torchrl.modules import MLP, EGreedyModule, QValueActor
+from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
 from marl_nav import core
@@ -98,9 +98,10 @@ def make_env(cfg: TrainConfig, seed: int, num_envs: int | None = None, scenario:
     return NavEnv(scenario or make_scenario(cfg), batch_size=[num_envs or cfg.num_envs], seed=seed)
 
 
-def make_q_network(cfg: TrainConfig, obs_dim: int = 8, n_actions: int = 4) -> MLP:
-    """The Q-network: an MLP obs_dim - hidden... - n_actions with ReLU (paper 8-128-64-4), linear output."""
-    return q_network(obs_dim, n_actions, cfg.hidden)
+def make_q_network(cfg: TrainConfig, obs_dim: int = 8, n_actions: int = 4) -> torch.nn.Module:
+    """The Q-network: an MLP obs_dim - hidden... - n_actions with ReLU (paper 8-128-64-4), linear
+    output; with `cfg.dueling`, value and advantage heads over the same trunk."""
+    return q_network(obs_dim, n_actions, cfg.hidden, cfg.dueling)
 
 
 def make_model(cfg: TrainConfig, env) -> QValueActor:
