@@ -68,6 +68,7 @@ def draw_state(
         xs, ys = np.asarray(path).T
         ax.plot(xs, ys, color=_rgb("robot"), linewidth=1.2, alpha=0.7)
     obstacles = np.asarray(state.obstacles[i]).reshape(-1, 2)
+    obstacles = obstacles[obstacles[:, 0] >= 0]  # absent walkers (core.ABSENT) are not drawn
     if len(obstacles):
         ax.scatter(obstacles[:, 0], obstacles[:, 1], s=36 * (15 / max(w, h)) ** 2, color=_rgb("obstacle"), zorder=3)
     rx, ry = state.robot[i]

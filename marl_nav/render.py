@@ -25,7 +25,8 @@ def ansi(state: State, i: int = 0) -> str:
     gx, gy = state.goal[i]
     grid[gx, gy] = "G"
     for x, y in state.obstacles[i]:
-        grid[x, y] = "o"
+        if x >= 0:  # an absent walker (core.ABSENT) is not drawn
+            grid[x, y] = "o"
     rx, ry = state.robot[i]
     grid[rx, ry] = "X" if grid[rx, ry] == "o" else "R"
     rows = ("".join(grid[:, y]) for y in range(h - 1, -1, -1))
@@ -43,7 +44,8 @@ def rgb_array(state: State, i: int = 0, cell: int = 24, start: tuple[int, int] |
         img[start] = COLORS["start"]
     img[tuple(state.goal[i])] = COLORS["goal"]
     for x, y in state.obstacles[i]:
-        img[x, y] = COLORS["obstacle"]
+        if x >= 0:
+            img[x, y] = COLORS["obstacle"]
     img[tuple(state.robot[i])] = COLORS["robot"]
     big = img.transpose(1, 0, 2)[::-1].repeat(cell, 0).repeat(cell, 1)
     big[::cell, :] = COLORS["line"]

@@ -19,7 +19,7 @@ S..............
 
 [obstacles]
 policy = "random_walk"   # obstacle behaviour, a name from marl_nav.policies.OBSTACLE_POLICIES
-speed = 1                # k sub-moves per robot step
+speed = 1                # k sub-moves per robot step; [lo, hi]: k drawn per episode (variable speed)
 positions = [[5, 1]]     # optional: more dynamic obstacles' start cells, besides the map's 'o'
 
 [rewards]                # paper eq. 3
@@ -32,9 +32,14 @@ unchanged = -0.1
 [generator]              # optional: a new random layout each episode (see `train.toml`);
                          # then the map has no 'o' and [obstacles] no positions
 wall_density = [0.05, 0.20]
-n_obstacles = 6
+n_obstacles = 6          # walkers placed; [lo, hi]: a count drawn per episode
 clearance = 1
+random_start_goal = false        # true: start and goal drawn per episode (the map's S and G are not used)
+min_start_goal_distance = 14     # with random_start_goal: their least Manhattan distance
 ```
+
+Every per-episode draw (start and goal, walker count, speed) is a pure function of the episode
+seed, each from a stream of its own (docs/scenarios.md, "Randomized tasks").
 
 Map symbols: `.` free, `#` static obstacle, `S` start, `G` goal, `o` a dynamic obstacle's start.
 The top line of the map is y = H - 1 (y points up), the first column is x = 0.
@@ -52,6 +57,7 @@ from typing import Any
 import numpy as np
 
 from marl_nav.core import (
+    ABSENT,
     ACTION_SETS,
     COLLISION_READINGS,
     OBSERVATIONS,
@@ -63,12 +69,20 @@ from marl_nav.core import (
     seed_to_key,
 )
 from marl_nav.core.moves import distances_to
+from marl_nav.core.rng import key_uniform
 
 SCENARIO_DIR = Path(str(resources.files("marl_nav.scenarios")))  # package data: the shipped TOML files
 SYMBOLS = {".": "free", "#": "static obstacle", "S": "start", "G": "goal", "o": "dynamic obstacle"}
 MAX_SPEED = 16
 MAX_SIDE = 256
 GENERATOR_ATTEMPTS = 1000  # layouts a generator may draw before giving up (see Scenario._generate)
+# Salts of the per-episode task draws (`task_uniform`): streams of their own, unlike the wall
+# layout's generator, the obstacle noise and the sensor noise, so turning one draw on changes no
+# other number of an episode.
+START_SALT = 0x3C6EF372FE94F82B
+GOAL_SALT = 0xA54FF53A5F1D36F1
+COUNT_SALT = 0x510E527FADE682D1
+SPEED_SALT = 0x9B05688C2B3E6C1F
 
 
 class ScenarioError(ValueError):
@@ -83,8 +97,11 @@ class Generator:
         0.0,
         0.0,
     )  # fraction of free cells made static obstacles, drawn uniformly in [lo, hi]
-    n_obstacles: int = 0  # dynamic obstacles placed on free cells
+    n_obstacles: int = 0  # dynamic obstacles placed on free cells (with a range: its largest)
     clearance: int = 1  # cells within this Chebyshev distance of start and goal stay free
+    n_obstacles_range: tuple[int, int] | None = None  # (lo, hi): the walker count drawn per episode
+    random_start_goal: bool = False  # start and goal drawn per episode from the map's free cells
+    min_start_goal_distance: int = 14  # with random_start_goal: their least Manhattan distance
 
 
 @dataclass(frozen=True)
@@ -99,7 +116,8 @@ class Scenario:
     goal: tuple[int, int]
     obstacles: tuple[tuple[int, int], ...]  # dynamic obstacles' start cells (fixed layouts)
     obstacle_policy: str = "random_walk"
-    speed: int = 1
+    speed: int = 1  # k; with a speed range its largest
+    speed_range: tuple[int, int] | None = None  # (lo, hi): k drawn per episode (State.speed)
     max_steps: int = 200
     lidar_range: int = 3
     diagonals: bool = False  # beyond the paper: the robot also senses walkers on its 4 diagonal cells
@@ -153,15 +171,34 @@ class Scenario:
         )
 
     def with_overrides(self, **overrides: Any) -> Scenario:
-        """A copy with top-level values replaced (`OVERRIDES`: speed, max_steps, lidar_range, actions, ...)."""
+        """A copy with top-level values replaced (`OVERRIDES`: speed, max_steps, lidar_range, actions, ...).
+
+        `speed` and `n_obstacles` take a number or a range [lo, hi] (drawn per episode);
+        `n_obstacles`, `random_start_goal` and `min_start_goal_distance` set the [generator]'s fields.
+        """
         if not overrides:
             return self
         allowed = OVERRIDES
         given = ", ".join(f"{k}={v!r}" for k, v in overrides.items())
         where = f"{self.source} with override {given}"
-        for key, value in overrides.items():
+        for key in overrides:
             if key not in allowed:
                 raise ScenarioError(f"{where}: override {key!r} is unknown; allowed: {', '.join(sorted(allowed))}")
+        if "speed" in overrides:
+            overrides["speed"], overrides["speed_range"] = _number_or_range(where, "speed", overrides["speed"])
+        task = {k: overrides.pop(k) for k in GENERATOR_OVERRIDES if k in overrides}
+        if task:
+            if self.generator is None:
+                raise ScenarioError(
+                    f"{where}: override {next(iter(task))!r} sets a [generator] field; scenario {self.name!r} has a"
+                    " fixed layout (use one with a [generator] table, e.g. 'train')"
+                )
+            if "n_obstacles" in task:
+                task["n_obstacles"], task["n_obstacles_range"] = _number_or_range(
+                    where, "n_obstacles", task["n_obstacles"]
+                )
+            overrides["generator"] = replace(self.generator, **task)
+        for key, value in overrides.items():
             if key == "rewards":
                 if isinstance(value, dict):
                     overrides[key] = _rewards(where, value)
@@ -189,7 +226,7 @@ class Scenario:
             walls, goal, start, obstacles, distance = self._layout
             # fresh (B, ...) copies of the cached layout, already of make_state's dtypes and shapes
             # (make_state would copy them once more and search the distances again: this runs on every reset)
-            return State(
+            state = State(
                 walls=walls.repeat(batch, axis=0),
                 goal=goal.repeat(batch, axis=0),
                 robot=start.repeat(batch, axis=0),
@@ -198,8 +235,13 @@ class Scenario:
                 t=np.zeros(batch, dtype=np.int64),
                 previous=obstacles.repeat(batch, axis=0),
                 goal_distance=distance.repeat(batch, axis=0),
+                speed=np.full(batch, self.speed, dtype=np.int64),
             )
-        return concat_states([self._generate(params, key) for key in keys])
+        else:
+            state = concat_states([self._generate(params, key) for key in keys])
+        if self.speed_range is not None:
+            state.speed[:] = draw_in_range(keys, SPEED_SALT, self.speed_range)
+        return state
 
     @cached_property
     def _layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -213,9 +255,15 @@ class Scenario:
     def _generate(self, params: Params, key: np.uint64) -> State:
         gen = self.generator
         rng = np.random.default_rng(int(key))
+        start, goal = self.start, self.goal
+        if gen.random_start_goal:
+            start, goal = draw_start_goal(self.walls, gen.min_start_goal_distance, key)
+        count = gen.n_obstacles
+        if gen.n_obstacles_range is not None:
+            count = int(draw_in_range(np.array([key], dtype=np.uint64), COUNT_SALT, gen.n_obstacles_range)[0])
         keep = np.zeros_like(self.walls)
         c = gen.clearance
-        for x, y in (self.start, self.goal):
+        for x, y in (start, goal):
             keep[max(0, x - c) : x + c + 1, max(0, y - c) : y + c + 1] = True
         # Rejection sampling: a layout whose goal is unreachable around the walls, or with too few
         # free cells for the obstacles, is drawn again. Bounded, so a density that (almost) never
@@ -224,16 +272,18 @@ class Scenario:
             density = rng.uniform(*gen.wall_density)
             walls = self.walls | ((rng.random(self.walls.shape) < density) & ~keep)
             free = np.argwhere(~walls)
-            free = free[~((free == self.start).all(1) | (free == self.goal).all(1))]
-            if len(free) >= gen.n_obstacles and reachable(walls, self.start, self.goal):
+            free = free[~((free == start).all(1) | (free == goal).all(1))]
+            if len(free) >= count and reachable(walls, start, goal):
                 break
         else:
             raise ScenarioError(
                 f"{self.source}: field 'generator.wall_density': {GENERATOR_ATTEMPTS} layouts drawn for seed key {int(key)} "
                 f"left no path from start to goal (or too few free cells for {gen.n_obstacles} obstacles); lower the density"
             )
-        pick = rng.choice(len(free), size=gen.n_obstacles, replace=False)
-        return make_state(params, walls[None], [self.goal], [self.start], free[pick][None], [key])
+        pick = rng.choice(len(free), size=count, replace=False)
+        cells = np.full((gen.n_obstacles, 2), ABSENT, dtype=np.int64)  # walkers beyond the count are absent
+        cells[:count] = free[pick]
+        return make_state(params, walls[None], [goal], [start], cells[None], [key])
 
     def ascii(self) -> str:
         """The map as drawn in a scenario file (top line y = H - 1)."""
@@ -243,6 +293,41 @@ class Scenario:
         grid[self.start] = "S"
         grid[self.goal] = "G"
         return "\n".join("".join(grid[:, y]) for y in range(self.height - 1, -1, -1))
+
+
+def task_uniform(keys: np.ndarray, salt: int) -> np.ndarray:
+    """(B,) float64 uniforms in [0, 1) of the episode keys, one stream per salt (`core.rng.key_uniform`)."""
+    return key_uniform(keys, salt)
+
+
+def draw_in_range(keys: np.ndarray, salt: int, bounds: tuple[int, int]) -> np.ndarray:
+    """(B,) int64: lo + floor(u (hi - lo + 1)) with u = `task_uniform(keys, salt)`, uniform over lo..hi."""
+    lo, hi = bounds
+    return lo + np.minimum((task_uniform(keys, salt) * (hi - lo + 1)).astype(np.int64), hi - lo)
+
+
+def start_goal_candidates(walls: np.ndarray, distance: int) -> tuple[np.ndarray, np.ndarray]:
+    """The cells a random start and goal are drawn from: (free cells (N, 2) in x-major order,
+    (N, N) bool "Manhattan distance at least `distance`")."""
+    free = np.argwhere(~walls)  # x-major: (0, 0), (0, 1), ..., (1, 0), ...
+    far = np.abs(free[:, None] - free[None]).sum(-1) >= distance
+    return free, far
+
+
+def draw_start_goal(walls: np.ndarray, distance: int, key) -> tuple[tuple[int, int], tuple[int, int]]:
+    """The episode's start and goal (the rule of docs/scenarios.md, "Randomized tasks").
+
+    Start: candidate floor(u_s N_s) of the N_s free cells (x-major order) that have some free cell
+    at Manhattan distance >= `distance`; goal: candidate floor(u_g N_g) of the N_g free cells at
+    least that far from the start. u_s, u_g = `task_uniform(key, START_SALT / GOAL_SALT)`.
+    """
+    free, far = start_goal_candidates(walls, distance)
+    keys = np.array([key], dtype=np.uint64)
+    starts = free[far.any(1)]
+    start = starts[min(int(task_uniform(keys, START_SALT)[0] * len(starts)), len(starts) - 1)]
+    goals = free[np.abs(free - start).sum(-1) >= distance]
+    goal = goals[min(int(task_uniform(keys, GOAL_SALT)[0] * len(goals)), len(goals) - 1)]
+    return (int(start[0]), int(start[1])), (int(goal[0]), int(goal[1]))
 
 
 def reachable(walls: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> bool:
@@ -308,11 +393,19 @@ WORLD_FIELDS = (
     "lidar_noise",
     "map_noise",
 )
+# The randomized-task fields of the [generator] table an override may set (by their own names).
+GENERATOR_OVERRIDES = ("n_obstacles", "random_start_goal", "min_start_goal_distance")
 # What `Scenario.with_overrides` (and so every env's **overrides) may replace.
-OVERRIDES = frozenset({"speed", "obstacle_policy", "rewards", *WORLD_FIELDS})
+OVERRIDES = frozenset({"speed", "obstacle_policy", "rewards", *WORLD_FIELDS, *GENERATOR_OVERRIDES})
 _TABLES = {"obstacles", "rewards", "generator"}
-_OBSTACLES = {"policy": str, "speed": int, "positions": list}
-_GENERATOR = {"wall_density": (list, float, int), "n_obstacles": int, "clearance": int}
+_OBSTACLES = {"policy": str, "speed": (int, list), "positions": list}
+_GENERATOR = {
+    "wall_density": (list, float, int),
+    "n_obstacles": (int, list),
+    "clearance": int,
+    "random_start_goal": bool,
+    "min_start_goal_distance": int,
+}
 
 
 def list_scenarios() -> list[str]:
@@ -392,6 +485,7 @@ def parse_scenario(text: str, source: str = "<memory>") -> Scenario:
             )
         obstacles.append((x, y))
 
+    speed, speed_range = _number_or_range(source, "obstacles.speed", obstacles_table.get("speed", 1))
     scenario = Scenario(
         name=doc["name"],
         description=doc.get("description", ""),
@@ -401,7 +495,8 @@ def parse_scenario(text: str, source: str = "<memory>") -> Scenario:
         goal=goal,
         obstacles=tuple(obstacles),
         obstacle_policy=_policy_spec(source, obstacles_table.get("policy", "random_walk")),
-        speed=obstacles_table.get("speed", 1),
+        speed=speed,
+        speed_range=speed_range,
         max_steps=doc.get("max_steps", 200),
         lidar_range=doc.get("lidar_range", 3),
         **_world(doc),
@@ -484,9 +579,29 @@ def _generator(source: str, table: dict) -> Generator:
         raise ScenarioError(
             f"{source}: field 'generator.wall_density': must satisfy 0 <= lo <= hi < 1, got {density!r}"
         )
+    count, count_range = _number_or_range(source, "generator.n_obstacles", table.get("n_obstacles", 0))
     return Generator(
-        wall_density=(lo, hi), n_obstacles=table.get("n_obstacles", 0), clearance=table.get("clearance", 1)
+        wall_density=(lo, hi),
+        n_obstacles=count,
+        clearance=table.get("clearance", 1),
+        n_obstacles_range=count_range,
+        random_start_goal=table.get("random_start_goal", False),
+        min_start_goal_distance=table.get("min_start_goal_distance", 14),
     )
+
+
+def _number_or_range(source: str, name: str, value) -> tuple[Any, tuple[int, int] | None]:
+    """A field that takes an integer or a range [lo, hi] of integers drawn per episode:
+    (the integer or hi, (lo, hi) or None). A range lo == hi is that one number. Range checks
+    (1..16 for a speed) are `_check_values`'."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != 2 or not all(_is_int(v) for v in value) or value[0] > value[1]:
+            raise ScenarioError(
+                f"{source}: field {name!r}: must be an integer or a range [lo, hi] of integers with lo <= hi, got {list(value)!r}"
+            )
+        lo, hi = int(value[0]), int(value[1])
+        return hi, ((lo, hi) if lo < hi else None)
+    return value, None
 
 
 def _parse_map(source: str, text: str):
@@ -608,6 +723,28 @@ def _check_observation(s: Scenario, src: str, side: int) -> None:
             raise ScenarioError(f"{src}: field {name!r}: applies to {what} only, not observation = {s.observation!r}")
 
 
+def _count_range(s: Scenario) -> tuple[int, int] | None:
+    return s.generator.n_obstacles_range if s.generator is not None else None
+
+
+def _check_start_goal(s: Scenario, src: str) -> None:
+    """The random start and goal fields: some pair of free cells is that far apart."""
+    g = s.generator
+    if not isinstance(g.random_start_goal, bool):
+        raise ScenarioError(
+            f"{src}: field 'generator.random_start_goal': must be true/false, got {g.random_start_goal!r}"
+        )
+    d, most = g.min_start_goal_distance, s.width + s.height - 2
+    if not _is_int(d) or (g.random_start_goal or d != Generator.min_start_goal_distance) and not 1 <= d <= most:
+        raise ScenarioError(
+            f"{src}: field 'generator.min_start_goal_distance': must be an integer in 1..{most} (Manhattan cells), got {d!r}"
+        )
+    if g.random_start_goal and not start_goal_candidates(s.walls, d)[1].any():
+        raise ScenarioError(
+            f"{src}: field 'generator.min_start_goal_distance': no two free cells of the map are {d} cells apart; lower it"
+        )
+
+
 def _is_int(value) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
@@ -619,6 +756,10 @@ def _check_values(s: Scenario, where: str | None = None) -> None:
     src = where or s.source
     if not (_is_int(s.speed) and 1 <= s.speed <= MAX_SPEED):
         raise ScenarioError(f"{src}: field 'obstacles.speed': must be an integer in 1..{MAX_SPEED}, got {s.speed!r}")
+    if s.speed_range is not None and not 1 <= s.speed_range[0] < s.speed_range[1] == s.speed:
+        raise ScenarioError(
+            f"{src}: field 'obstacles.speed': a range [lo, hi] must have 1 <= lo < hi <= {MAX_SPEED}, got {list(s.speed_range)!r}"
+        )
     if not (_is_int(s.max_steps) and s.max_steps >= 1):
         raise ScenarioError(f"{src}: field 'max_steps': must be an integer >= 1, got {s.max_steps!r}")
     side = max(s.width, s.height)
@@ -637,11 +778,24 @@ def _check_values(s: Scenario, where: str | None = None) -> None:
             f"{src}: field 'collision': must be one of {', '.join(map(repr, COLLISION_READINGS))}, got {s.collision!r}"
         )
     if s.obstacle_policy not in OBSTACLE_POLICIES:
+        drawn = [n for n, r in (("obstacles.speed", s.speed_range), ("generator.n_obstacles", _count_range(s))) if r]
+        if drawn:
+            raise ScenarioError(
+                f"{src}: field {drawn[0]!r}: a range needs a scripted obstacle policy ({', '.join(sorted(OBSTACLE_POLICIES))});"
+                f" {s.obstacle_policy!r} was trained for one speed and walker count"
+            )
         _check_policy(s, src)
     if s.generator is not None:
         g = s.generator
         free = int((~s.walls).sum()) - 2
-        if not 0 <= g.n_obstacles <= free // 2:
-            raise ScenarioError(f"{src}: field 'generator.n_obstacles': must be in 0..{free // 2}, got {g.n_obstacles}")
-        if not 0 <= g.clearance <= side:
-            raise ScenarioError(f"{src}: field 'generator.clearance': must be in 0..{side}, got {g.clearance}")
+        if not (_is_int(g.n_obstacles) and 0 <= g.n_obstacles <= free // 2):
+            raise ScenarioError(
+                f"{src}: field 'generator.n_obstacles': must be in 0..{free // 2}, got {g.n_obstacles!r}"
+            )
+        if g.n_obstacles_range is not None and not 0 <= g.n_obstacles_range[0] < g.n_obstacles_range[1]:
+            raise ScenarioError(
+                f"{src}: field 'generator.n_obstacles': a range [lo, hi] must have 0 <= lo < hi <= {free // 2}, got {list(g.n_obstacles_range)!r}"
+            )
+        if not (_is_int(g.clearance) and 0 <= g.clearance <= side):
+            raise ScenarioError(f"{src}: field 'generator.clearance': must be in 0..{side}, got {g.clearance!r}")
+        _check_start_goal(s, src)

@@ -40,6 +40,7 @@ class Sim:
     def reset(self, seed: int) -> None:
         self.seed = int(seed)
         self.state = self.scenario.initial_state([self.seed])
+        self.start = tuple(int(v) for v in self.state.robot[0])  # a generator may draw it per episode
         self.outcome = core.Outcome.RUNNING
         self.last_trajectory = None
         self._observe()
@@ -65,4 +66,4 @@ class Sim:
             return None
         if self.render_mode == "ansi":
             return render.ansi(self.state)
-        return render.rgb_array(self.state, start=self.scenario.start)
+        return render.rgb_array(self.state, start=self.start)

@@ -36,6 +36,7 @@ from marl_nav.policies.reach import RobotMoves, has_diagonals, move_table
 def sensed_obstacles(state: core.State, radius: float) -> np.ndarray:
     """(M, 2) cells of the dynamic obstacles within Euclidean `radius` of the robot (environment 0)."""
     obstacles = state.obstacles[0]
+    obstacles = obstacles[obstacles[:, 0] >= 0]  # absent walkers (core.ABSENT) are nowhere
     if not np.isfinite(radius):
         return obstacles.copy()
     d2 = ((obstacles - state.robot[0]) ** 2).sum(axis=1)

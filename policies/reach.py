@@ -150,7 +150,8 @@ def advance(alive, tables, goals, layout, height, cells, split, pending, nxt, re
         bits &= ~hit
         for j in range(cells.shape[1]):
             for i in range(cells.shape[2]):
-                occupied[cells[s, j, i, 0] * height + cells[s, j, i, 1]] = True
+                if cells[s, j, i, 0] >= 0:  # an absent walker (core.ABSENT) holds no cell
+                    occupied[cells[s, j, i, 0] * height + cells[s, j, i, 1]] = True
         live = np.int64(0)
         for c in range(n):
             if occupied[c]:
@@ -160,7 +161,8 @@ def advance(alive, tables, goals, layout, height, cells, split, pending, nxt, re
                 live |= np.int64(nxt[s, c])
         for j in range(cells.shape[1]):
             for i in range(cells.shape[2]):
-                occupied[cells[s, j, i, 0] * height + cells[s, j, i, 1]] = False
+                if cells[s, j, i, 0] >= 0:  # an absent walker (core.ABSENT) holds no cell
+                    occupied[cells[s, j, i, 0] * height + cells[s, j, i, 1]] = False
         reached[s] = hit
         pending[s] = bits & live
         if pending[s]:

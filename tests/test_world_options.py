@@ -33,6 +33,11 @@ OPTIONS = [
     ("train", {"observation": "local", "map_noise": 0.1, "actions": 9, "speed": 2}),
     ("B", {"lidar_noise": 0.2, "collision": "end"}),
     ("D", {"observation": "diagonals", "lidar_noise": 0.5, "actions": 8}),
+    # randomized tasks: start and goal, walker count and speed drawn per episode
+    ("train", {"speed": [1, 6], "n_obstacles": [2, 8], "random_start_goal": True}),
+    ("train", {"random_start_goal": True, "min_start_goal_distance": 20, "actions": 9}),
+    ("train", {"n_obstacles": [0, 3], "observation": "local", "observe_speed": True, "speed": [1, 3]}),
+    ("B", {"speed": [2, 4], "collision": "end"}),
 ]
 IDS = [f"{s}-" + "-".join(f"{k}={v}" for k, v in o.items()) for s, o in OPTIONS]
 
@@ -150,6 +155,20 @@ def test_the_cli_world_flags(capsys):
     assert world_overrides(parser.parse_args(["simulate", "--lidar-noise", "0.5"])) == {"lidar_noise": 0.5}
     args = parser.parse_args(["train", *flags])
     assert {k: getattr(args, k) for k in expected} == expected
+
+
+def test_the_randomized_task_flags(capsys):
+    parser = cli.build_parser()
+    from marl_nav.commands.world import world_overrides
+
+    flags = ["--speed-range", "1", "6", "--n-obstacles", "2", "8", "--random-start-goal"]
+    flags += ["--min-start-goal-distance", "16"]
+    expected = dict(speed=[1, 6], n_obstacles=[2, 8], random_start_goal=True, min_start_goal_distance=16)
+    for argv in (["simulate"], ["compare"], ["stress"], ["reproduce"], ["render"], ["scenarios", "show", "train"]):
+        assert world_overrides(parser.parse_args([*argv, *flags])) == expected, argv
+    assert world_overrides(parser.parse_args(["simulate", "--n-obstacles", "3"])) == {"n_obstacles": 3}
+    argv = ["simulate", "--scenario", "train", "--policy", "astar", "--episodes", "2", *flags]
+    assert cli.main(argv) == 0
 
 
 def test_compare_passes_the_flags_to_every_map(tmp_path):

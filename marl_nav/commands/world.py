@@ -3,6 +3,7 @@
 ```
 marl-nav simulate --scenario A --policy astar --actions 5 --collision end
 marl-nav compare --actions 9 --diagonals
+marl-nav simulate --scenario train --speed-range 1 6 --n-obstacles 2 8 --random-start-goal
 ```
 
 Each flag overrides one scenario field (docs/scenarios.md, docs/env-spec.md); a flag not given
@@ -32,7 +33,9 @@ WORLD_FIELDS = (
 
 def add_world_arguments(p: argparse.ArgumentParser) -> None:
     """--actions, --collision, --observation, --diagonals, --sensing-radius, --observe-speed,
-    --observe-goal-field, --lidar-noise, --map-noise (scenario overrides; default: the scenario's values)."""
+    --observe-goal-field, --lidar-noise, --map-noise, and the randomized tasks' --speed-range,
+    --n-obstacles, --random-start-goal, --min-start-goal-distance (scenario overrides; default:
+    the scenario's values)."""
     g = p.add_argument_group("world options (override the scenario's fields; default: the scenario's)")
     g.add_argument(
         "--actions",
@@ -84,12 +87,52 @@ def add_world_arguments(p: argparse.ArgumentParser) -> None:
         metavar="P",
         help="with --observation local: probability that each free cell of the walker layers flips",
     )
+    t = p.add_argument_group("randomized tasks (drawn per episode from its seed; docs/scenarios.md)")
+    t.add_argument(
+        "--speed-range",
+        type=int,
+        nargs=2,
+        default=None,
+        metavar=("LO", "HI"),
+        help="walker speed k drawn per episode in LO..HI (the paper's variable-speed training); overrides --speed",
+    )
+    t.add_argument(
+        "--n-obstacles",
+        type=int,
+        nargs="+",
+        default=None,
+        metavar="N",
+        help="a [generator] scenario's walker count: N, or LO HI drawn per episode",
+    )
+    t.add_argument(
+        "--random-start-goal",
+        action="store_true",
+        help="a [generator] scenario draws start and goal per episode (see --min-start-goal-distance)",
+    )
+    t.add_argument(
+        "--min-start-goal-distance",
+        type=int,
+        default=None,
+        metavar="D",
+        help="with --random-start-goal: the least Manhattan distance of start and goal (default 14)",
+    )
 
 
 def world_overrides(args) -> dict:
     """The scenario overrides of the world flags given on the command line (none given: {})."""
     out = {}
     for name in WORLD_FIELDS:
+        value = getattr(args, name, None)
+        if value is not None and value is not False:
+            out[name] = value
+    if getattr(args, "speed_range", None) is not None:
+        out["speed"] = list(args.speed_range)
+    count = getattr(args, "n_obstacles", None)
+    if count is not None:
+        if len(count) not in (1, 2):
+            raise SystemExit(f"--n-obstacles: give N or LO HI, got {' '.join(map(str, count))}")
+        out["n_obstacles"] = count[0] if len(count) == 1 else list(count)
+    for name in ("random_start_goal", "min_start_goal_distance"):
         value = getattr(args, name, None)
         if value is not None and value is not False:
             out[name] = value

@@ -1,6 +1,7 @@
 """The pure, batched simulation core: numpy only, no torch, PettingZoo or gymnasium."""
 
 from marl_nav.core.constants import (
+    ABSENT,
     ACTION_SETS,
     BEAM_NAMES,
     BEAMS,
@@ -41,6 +42,7 @@ from marl_nav.core.waypoints import WAYPOINT_PERIOD, waypoint_offsets, waypoints
 from marl_nav.core.world import Params, Rewards, State, assign, concat_states, make_state
 
 __all__ = [
+    "ABSENT",
     "ACTION_SETS",
     "BEAMS",
     "BEAM_NAMES",

@@ -96,3 +96,8 @@ BEAM_NAMES = ("front", "back", "right", "left")
 # The robot's observation (`Params.observation`, docs/env-spec.md section 10).
 OBSERVATIONS = ("paper", "diagonals", "local")
 MAX_SPEED = 16  # the largest obstacle speed k; the local observation's speed entry is k / MAX_SPEED
+
+# The cell of an absent walker: a scenario with a walker-count range draws K' <= K walkers per
+# episode and parks obstacles K'..K-1 here, off the grid (every sub-move from it is blocked, no
+# LiDAR, window or collision sees it, and its observation is all zeros).
+ABSENT = (-1, -1)

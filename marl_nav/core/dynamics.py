@@ -6,7 +6,9 @@ Step order:
    the robot stays; so is a diagonal move past a static obstacle on either side cell (no corner
    cutting, `robot_move`). Wait keeps the robot on its cell.
 2. If it stands on the goal, the episode ends in success before any obstacle moves.
-3. Otherwise every dynamic obstacle makes `speed` (k) sub-moves; within a sub-move the obstacles
+3. Otherwise every dynamic obstacle makes k sub-moves (the environment's own k, `State.speed`;
+   of the (B, K, `Params.speed`) sub-moves given, the later ones are not made; an absent walker
+   at `core.ABSENT`, off the grid, is blocked in every one); within a sub-move the obstacles
    move one at a time in index order. A sub-move into a static obstacle, off the grid, onto the
    goal or onto another obstacle's cell is blocked (that obstacle stays for that sub-move).
    Obstacles ignore the robot, except under the "enter" reading, where the robot's cell (after
@@ -62,15 +64,16 @@ def _copy_cells(dst, src):
 
 
 @njit(cache=True, inline="always")
-def _move_one(walls, gx, gy, bx, by, pos, submoves, active, trajectory):
+def _move_one(walls, gx, gy, bx, by, pos, submoves, active, speed, trajectory):
     """Sub-moves (K, k) of one environment's obstacles `pos` (K, 2), in place; fills trajectory
     (k+1, K, 2). (bx, by) is a cell that blocks them besides the rules' (the robot's under "enter";
-    (-1, -1): none)."""
+    (-1, -1): none). Only the first `speed` sub-moves are made (this environment's k); the cells
+    stay put for the others, so sub-step k reads what sub-step `speed` reached."""
     w, h = walls.shape
     n, k = submoves.shape
     _record(trajectory, 0, pos)
     for j in range(k):
-        if active:
+        if active and j < speed:
             for i in range(n):
                 m = submoves[i, j]
                 tx, ty = pos[i, 0] + SUBMOVE_DELTAS[m, 0], pos[i, 1] + SUBMOVE_DELTAS[m, 1]
@@ -88,12 +91,22 @@ def _move_one(walls, gx, gy, bx, by, pos, submoves, active, trajectory):
         _record(trajectory, j + 1, pos)
 
 
+@njit(cache=True, inline="always")
+def env_speed(speed, b, k):
+    """Environment b's walker speed: `speed[b]`, or the batch's k where it is 0 (State.speed)."""
+    return speed[b] if speed[b] > 0 else k
+
+
 @njit(cache=True)
-def _move_kernel(walls, goal, robot, obstacles, previous, submoves, active, robot_blocks, trajectory):
+def _move_kernel(walls, goal, robot, obstacles, previous, speed, submoves, active, robot_blocks, trajectory):
+    k = submoves.shape[2]
     for b in range(walls.shape[0]):
         bx, by = (robot[b, 0], robot[b, 1]) if robot_blocks else (-1, -1)
         _copy_cells(previous[b], obstacles[b])
-        _move_one(walls[b], goal[b, 0], goal[b, 1], bx, by, obstacles[b], submoves[b], active[b], trajectory[b])
+        _move_one(
+            walls[b], goal[b, 0], goal[b, 1], bx, by, obstacles[b], submoves[b], active[b], env_speed(speed, b, k),
+            trajectory[b],
+        )  # fmt: skip
 
 
 @njit(cache=True)
@@ -104,6 +117,7 @@ def _step_kernel(
     obstacles,
     previous,
     t,
+    speed,
     action,
     submoves,
     deltas,
@@ -126,7 +140,10 @@ def _step_kernel(
         # under "enter" around the robot's new cell
         bx, by = (nx, ny) if reading == _ENTER else (-1, -1)
         _copy_cells(previous[b], obstacles[b])  # the walkers' cells at the start of this step
-        _move_one(walls[b], gx, gy, bx, by, obstacles[b], submoves[b], outcome != _SUCCESS, trajectory[b])
+        _move_one(
+            walls[b], gx, gy, bx, by, obstacles[b], submoves[b], outcome != _SUCCESS, env_speed(speed, b, k),
+            trajectory[b],
+        )  # fmt: skip
         if outcome == _RUNNING:
             for s in range(0, last + 1, stride):  # the sub-steps the reading checks
                 for i in range(n):
@@ -170,6 +187,7 @@ def move_obstacles(params: Params, state: State, submoves: np.ndarray, active: n
         state.robot,
         state.obstacles,
         state.previous,
+        state.speed,
         _submoves(params, batch, submoves),
         active,
         params.collision == "enter",
@@ -197,6 +215,7 @@ def step(params: Params, state: State, action: np.ndarray, submoves: np.ndarray)
         state.obstacles,
         state.previous,
         state.t,
+        state.speed,
         action,
         _submoves(params, batch, submoves),
         DELTAS[n],

@@ -21,7 +21,8 @@ def beam_reading(walls, occupied, x, y, beam, lidar_range):
 @njit(cache=True, inline="always")
 def mark(occupied, cells, value):
     for i in range(cells.shape[0]):
-        occupied[cells[i, 0], cells[i, 1]] = value
+        if cells[i, 0] >= 0:  # an absent walker (core.ABSENT, off the grid) occupies nothing
+            occupied[cells[i, 0], cells[i, 1]] = value
 
 
 @njit(cache=True)

@@ -4,8 +4,9 @@ import numpy as np
 from numba import njit
 
 from marl_nav.core.constants import MAX_SPEED
+from marl_nav.core.dynamics import env_speed
 from marl_nav.core.lidar import beam_reading, mark
-from marl_nav.core.rng import LIDAR_SALT, MAP_SALT, noise_value, sensor_draw
+from marl_nav.core.rng import LIDAR_SALT, MAP_SALT, env_noise, present_walkers, sensor_draw
 from marl_nav.core.world import Params, State
 
 # numba's cache keys these kernels on this file alone: after editing the jitted helpers they call
@@ -68,6 +69,7 @@ def _observe_kernel(
     obstacles,
     key,
     t,
+    speeds,
     lidar_range,
     speed,
     robot_obs,
@@ -98,19 +100,23 @@ def _observe_kernel(
         if with_obstacles:
             for i in range(n):  # indexed in full, not through a per-obstacle view: ~12% faster
                 x, y = obstacles[b, i, 0], obstacles[b, i, 1]
+                if x < 0:  # absent (core.ABSENT): all zeros
+                    for e in range(8):
+                        obstacle_obs[b, i, e] = 0.0
+                    continue
                 obstacle_obs[b, i, 0], obstacle_obs[b, i, 1] = x / w, y / h
                 for beam in range(4):
                     obstacle_obs[b, i, 2 + beam] = beam_reading(walls[b], occupied, x, y, beam, lidar_range)
                 obstacle_obs[b, i, 6], obstacle_obs[b, i, 7] = (rx - x) / w, (ry - y) / h
-                for j in range(speed):
-                    obstacle_obs[b, i, 8 + j] = noise_value(key[b], t[b], i * speed + j, n * speed)
+            env_noise(key[b], t[b], present_walkers(obstacles[b]), env_speed(speeds, b, speed), obstacle_obs[b, :, 8:])
         mark(occupied, obstacles[b], False)
 
 
 @njit(cache=True)
 def _local_kernel(
-    walls, goal, robot, obstacles, previous, distance, key, t, radius, speed, goal_field, speed_entry, map_noise, out
-):
+    walls, goal, robot, obstacles, previous, distance, key, t, speeds, radius, speed, goal_field, speed_entry,
+    map_noise, out,
+):  # fmt: skip
     w, h = walls.shape[1], walls.shape[2]
     side = 2 * radius + 1
     cells = side * side
@@ -147,7 +153,7 @@ def _local_kernel(
         out[b, features], out[b, features + 1] = (goal[b, 0] - rx) / w, (goal[b, 1] - ry) / h
         out[b, features + 2], out[b, features + 3] = rx / w, ry / h
         if speed_entry:
-            out[b, features + 4] = speed / MAX_SPEED
+            out[b, features + 4] = env_speed(speeds, b, speed) / MAX_SPEED
         mark(now, obstacles[b], False)
         mark(before, previous[b], False)
 
@@ -168,7 +174,8 @@ def observe(params: Params, state: State, obstacles: bool = True) -> tuple[np.nd
       k/16. `params.map_noise` flips each on-grid free cell of the walker layers with its probability.
     Obstacle i: [x/W, y/H, L_front, L_back, L_right, L_left, (xr-x)/W, (yr-y)/H, u_1..u_k], where
     u are the episode's uniform noise for this obstacle's k sub-moves of the coming step (what a
-    scripted stochastic behaviour consumes; it never depends on the robot). Every LiDAR sees static
+    scripted stochastic behaviour consumes; it never depends on the robot); 0 beyond the
+    environment's own k (`state.speed`), and an absent walker (`core.ABSENT`) reads all zeros. Every LiDAR sees static
     obstacles, dynamic obstacles and the border, not the robot (obstacles get its relative position).
     The robot's sensor noise has streams of its own: it never changes the obstacles' numbers.
     """
@@ -179,13 +186,13 @@ def observe(params: Params, state: State, obstacles: bool = True) -> tuple[np.nd
     mode = _ROBOT_MODES[params.observation]
     if mode or obstacles:
         _observe_kernel(
-            state.walls, state.goal, state.robot, state.obstacles, state.key, state.t,
+            state.walls, state.goal, state.robot, state.obstacles, state.key, state.t, state.speed,
             params.lidar_range, params.speed, robot_obs, obstacle_obs, obstacles, mode, params.lidar_noise,
         )  # fmt: skip
     if not mode:
         _local_kernel(
             state.walls, state.goal, state.robot, state.obstacles, state.previous, state.goal_distance,
-            state.key, state.t, params.window_radius, params.speed, params.observe_goal_field,
+            state.key, state.t, state.speed, params.window_radius, params.speed, params.observe_goal_field,
             params.observe_speed, params.map_noise, robot_obs,
         )  # fmt: skip
     return robot_obs, (obstacle_obs if obstacles else None)

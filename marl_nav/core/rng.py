@@ -52,13 +52,32 @@ def sensor_draw(key, step, lane, lanes, salt):
     return np.float32(z >> _S40) * _TO_UNIT, np.int64(z & _LOW24)
 
 
+@njit(cache=True, inline="always")
+def env_noise(key, step, present, speed, out):
+    """One environment's noise `out` (K, k): walker i < `present`, sub-move j < `speed` (its own
+    count and k) gets lane i * speed + j of present * speed lanes; the other entries are 0. So an
+    environment whose scenario draws its walker count and speed per episode gets the numbers of
+    a fixed scenario of that count and speed."""
+    lanes = present * speed
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            out[i, j] = noise_value(key, step, i * speed + j, lanes) if i < present and j < speed else 0.0
+
+
+@njit(cache=True, inline="always")
+def present_walkers(cells):
+    """How many walkers of one environment's cells (K, 2) are on the grid (absent ones park at x = -1)."""
+    n = 0
+    for i in range(cells.shape[0]):
+        if cells[i, 0] >= 0:
+            n += 1
+    return n
+
+
 @njit(cache=True)
-def _noise_kernel(key, step, n_obstacles, speed, out):
-    lanes = n_obstacles * speed
+def _noise_kernel(key, step, present, speed, out):
     for b in range(key.shape[0]):
-        for i in range(n_obstacles):
-            for j in range(speed):
-                out[b, i, j] = noise_value(key[b], step[b], i * speed + j, lanes)
+        env_noise(key[b], step[b], present[b], speed[b], out[b])
 
 
 @njit(cache=True)
@@ -75,15 +94,20 @@ def seed_to_key(seed) -> np.ndarray:
     return keys.reshape(seeds.shape)
 
 
-def obstacle_noise(key: np.ndarray, step: np.ndarray, n_obstacles: int, speed: int) -> np.ndarray:
+def obstacle_noise(key: np.ndarray, step: np.ndarray, n_obstacles: int, speed: int, present=None, speeds=None):
     """Uniform [0, 1) noise for every (obstacle, sub-move) of one robot step.
 
     key: (B,) uint64 episode keys; step: (B,) int step index t (0 for the first step).
-    Returns (B, n_obstacles, speed) float32, each a multiple of 2**-24.
+    Returns (B, n_obstacles, speed) float32, each a multiple of 2**-24. `present` and `speeds`
+    (B,) give each environment's own walker count and k (default: all n_obstacles, `speed`);
+    entries beyond them are 0 (`env_noise`).
     """
     key = np.ascontiguousarray(key, dtype=np.uint64)
-    out = np.empty((len(key), n_obstacles, speed), dtype=np.float32)
-    _noise_kernel(key, np.ascontiguousarray(step, dtype=np.int64), n_obstacles, speed, out)
+    batch = len(key)
+    present = np.broadcast_to(np.asarray(n_obstacles if present is None else present, dtype=np.int64), (batch,))
+    speeds = np.broadcast_to(np.asarray(speed if speeds is None else speeds, dtype=np.int64), (batch,))
+    out = np.empty((batch, n_obstacles, speed), dtype=np.float32)
+    _noise_kernel(key, np.ascontiguousarray(step, dtype=np.int64), present, speeds, out)
     return out
 
 

@@ -28,8 +28,8 @@ class Params:
 
     width: int  # W, cells along x
     height: int  # H, cells along y
-    n_obstacles: int  # K dynamic obstacles
-    speed: int = 1  # k obstacle sub-moves per robot step
+    n_obstacles: int  # K dynamic obstacles (a walker-count range: its largest; the others are absent)
+    speed: int = 1  # k obstacle sub-moves per robot step (a speed range: its largest; State.speed per env)
     max_steps: int = 200  # truncation horizon, robot steps
     lidar_range: int = 3  # R, cells
     diagonals: bool = False  # beyond the paper: the robot also senses walkers on its 4 diagonal cells
@@ -82,8 +82,13 @@ class State:
     # gets previous = obstacles and the distances of the paper's 4 moves.
     previous: np.ndarray = None  # (B, K, 2) int64, the obstacles' cells at the start of the last step (at reset: now)
     goal_distance: np.ndarray = None  # (B, W, H) int32, static robot moves to the goal (-1: wall or no path)
+    # The walkers' speed k of each environment (a scenario with a speed range draws it per
+    # episode); 0 means `Params.speed`, which a State built field by field gets.
+    speed: np.ndarray = None  # (B,) int64, in 1..Params.speed (or 0)
 
     def __post_init__(self):
+        if self.speed is None:
+            self.speed = np.zeros(len(self.robot), dtype=np.int64)
         if self.previous is None:
             self.previous = self.obstacles.copy()
         if self.goal_distance is None:
@@ -104,8 +109,12 @@ class State:
         return State(**{f.name: np.ascontiguousarray(getattr(self, f.name)[i]) for f in fields(self)})
 
 
-def make_state(params: Params, walls, goal, robot, obstacles, key) -> State:
-    """A State at t = 0 from per-environment arrays (a leading batch axis on each)."""
+def make_state(params: Params, walls, goal, robot, obstacles, key, speed=None) -> State:
+    """A State at t = 0 from per-environment arrays (a leading batch axis on each).
+
+    `speed` (B,): each environment's walker speed k (default `params.speed`). A walker cell of
+    (-1, -1) is an absent walker (`ABSENT`): a scenario with a walker-count range parks the
+    walkers it does not place there, off the grid, where no rule sees them."""
     walls = np.array(walls, dtype=bool)
     batch = len(walls)
     goal = np.array(goal, dtype=np.int64).reshape(batch, 2)
@@ -119,6 +128,7 @@ def make_state(params: Params, walls, goal, robot, obstacles, key) -> State:
         t=np.zeros(batch, dtype=np.int64),
         previous=obstacles.copy(),
         goal_distance=goal_distances(params, walls, goal),
+        speed=np.broadcast_to(np.asarray(params.speed if speed is None else speed, dtype=np.int64), (batch,)).copy(),
     )
 
 

@@ -201,7 +201,7 @@ def cell_specs(
     for scenario in scenarios:
         base = load_scenario(scenario)
         for speed in speeds:
-            loaded = base.with_overrides(speed=int(speed), **(overrides or {}))
+            loaded = base.with_overrides(**({"speed": int(speed)} | (overrides or {})))
             for planner in planners:
                 options = dict(planner_kwargs.get(planner_label(planner), {}))
                 own = scenario_for(loaded, _cached_planner(planner, options))

@@ -55,7 +55,10 @@ def _clearance(robot: np.ndarray, cells: np.ndarray) -> np.ndarray:
         return np.full(len(robot), np.inf)
     shape = (len(robot),) + (1,) * (cells.ndim - 2) + (2,)
     dist = np.abs(cells - robot.reshape(shape)).sum(-1)
-    return dist.reshape(len(robot), -1).min(1).astype(np.float64)
+    dist = np.where(cells[..., 0] >= 0, dist, np.iinfo(np.int64).max)  # absent walkers (core.ABSENT) are nowhere
+    return np.where(
+        dist.reshape(len(robot), -1).min(1) == np.iinfo(np.int64).max, np.inf, dist.reshape(len(robot), -1).min(1)
+    )
 
 
 def _prepare(scenario: Scenario, seeds: Iterable[int]):

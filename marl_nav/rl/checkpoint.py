@@ -228,7 +228,7 @@ def save_lane_checkpoint(lane, i, q_net, optimizer, storage, cursor, envs, wall_
     atomic_torch_save(state["model"], lane.out / MODEL)
 
 
-_STATE_FIELDS = ("walls", "goal", "robot", "obstacles", "key", "t")
+_STATE_FIELDS = ("walls", "goal", "robot", "obstacles", "key", "t", "speed")  # speed: absent in older files
 
 
 def restore_lanes(states, lanes, q_net, optimizer, storage, scenarios, obstacle_policy):
@@ -267,7 +267,7 @@ def restore_lanes(states, lanes, q_net, optimizer, storage, scenarios, obstacle_
         columns = [TensorDict(s["replay"]["data"], batch_size=[n]) for s in states]
         storage.set(torch.arange(n), torch.stack(columns, 1))
     env_states = [s["env"]["state"] for s in states]
-    fields = {f: np.stack([e[f].numpy() for e in env_states]) for f in _STATE_FIELDS}
+    fields = {f: np.stack([e[f].numpy() for e in env_states]) for f in _STATE_FIELDS if f in env_states[0]}
     fields["key"] = fields["key"].view(np.uint64)
     from marl_nav.core import State
 

@@ -1,0 +1,248 @@
+"""Randomized tasks (docs/scenarios.md, "Randomized tasks"): start and goal, walker count and
+speed drawn per episode from its seed, and a batch whose environments differ in k and walker count.
+"""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import marl_nav
+from marl_nav import core
+from marl_nav.core.rng import mix
+from marl_nav.policies import obstacle_policy
+from marl_nav.scenario import (
+    COUNT_SALT,
+    GOAL_SALT,
+    SPEED_SALT,
+    START_SALT,
+    ScenarioError,
+    draw_start_goal,
+    parse_scenario,
+    reachable,
+)
+from tests.core.helpers import world
+
+RANDOM = {"speed": [1, 6], "n_obstacles": [2, 8], "random_start_goal": True}
+
+
+def uniform(seed: int, salt: int) -> float:
+    """The draw's uniform written out: the top 24 bits of mix(key ^ mix(salt)) / 2^24, key = mix(seed)."""
+    key = int(mix(np.uint64(seed)))  # mix returns a Python int: back to uint64 before each call
+    return (int(mix(np.uint64(key ^ int(mix(np.uint64(salt)))))) >> 40) * 2.0**-24
+
+
+def present(state: core.State) -> np.ndarray:
+    return (state.obstacles[..., 0] >= 0).sum(-1)
+
+
+def test_the_draws_are_the_documented_functions_of_the_seed():
+    scenario = marl_nav.load_scenario("train", **RANDOM)
+    assert (scenario.speed, scenario.speed_range, scenario.n_obstacles) == (6, (1, 6), 8)
+    seeds = [0, 1, 2, 3, 41, 2**40]
+    state = scenario.initial_state(seeds)
+    for b, seed in enumerate(seeds):
+        assert state.speed[b] == 1 + int(uniform(seed, SPEED_SALT) * 6)
+        assert present(state)[b] == 2 + int(uniform(seed, COUNT_SALT) * 7)
+        free = np.argwhere(~scenario.walls)  # the base map is empty: every cell, x-major
+        far = np.abs(free[:, None] - free[None]).sum(-1) >= 14
+        starts = free[far.any(1)]
+        start = starts[int(uniform(seed, START_SALT) * len(starts))]
+        goals = free[np.abs(free - start).sum(-1) >= 14]
+        goal = goals[int(uniform(seed, GOAL_SALT) * len(goals))]
+        assert tuple(state.robot[b]) == tuple(start) and tuple(state.goal[b]) == tuple(goal)
+
+
+def test_start_and_goal_on_a_hand_built_corridor():
+    # a 5 x 1 corridor: the one pair of cells 4 apart is its two ends
+    walls = np.zeros((5, 1), dtype=bool)
+    for seed in range(20):
+        start, goal = draw_start_goal(walls, 4, core.seed_to_key(seed)[0])
+        assert {start, goal} == {(0, 0), (4, 0)}  # the one pair 4 cells apart, either way round
+    # as a scenario (the row below all walls): with the corridor's first cell a wall no pair is 4 apart
+    text = (
+        'name = "c"\nmap = """\n#S..G\n#####\n"""\n[generator]\nrandom_start_goal = true\nmin_start_goal_distance = 4\n'
+    )
+    with pytest.raises(ScenarioError, match="min_start_goal_distance.*no two free cells"):
+        parse_scenario(text, "c.toml")
+    ok = parse_scenario(text.replace("#S..G", ".S..G"), "c.toml")
+    for seed in range(5):
+        state = ok.initial_state([seed])
+        assert {tuple(state.robot[0]), tuple(state.goal[0])} == {(0, 1), (4, 1)}
+
+
+def test_every_episode_is_a_valid_task():
+    scenario = marl_nav.load_scenario("train", **RANDOM)
+    state = scenario.initial_state(range(200))
+    counts = present(state)
+    assert set(state.speed.tolist()) == set(range(1, 7)) and set(counts.tolist()) == set(range(2, 9))
+    for b in range(200):
+        start, goal = tuple(state.robot[b]), tuple(state.goal[b])
+        assert abs(start[0] - goal[0]) + abs(start[1] - goal[1]) >= 14
+        assert not state.walls[b][start] and not state.walls[b][goal]
+        assert reachable(state.walls[b], start, goal)
+        walkers = state.obstacles[b, : counts[b]]
+        assert (state.obstacles[b, counts[b] :] == core.ABSENT).all()  # the rest parked off the grid
+        assert not state.walls[b][tuple(walkers.T)].any()
+        cells = {tuple(c) for c in walkers.tolist()}
+        assert len(cells) == counts[b] and start not in cells and goal not in cells
+        assert state.goal_distance[b][start] >= 14
+
+
+def test_same_seed_same_episode_and_batch_equals_one_by_one():
+    scenario = marl_nav.load_scenario("train", **RANDOM)
+    batch = scenario.initial_state([5, 6, 7])
+    again = core.concat_states([scenario.initial_state([s]) for s in (5, 6, 7)])
+    for name in ("walls", "goal", "robot", "obstacles", "key", "speed", "goal_distance"):
+        np.testing.assert_array_equal(getattr(batch, name), getattr(again, name))
+
+
+def test_the_defaults_draw_nothing():
+    # without the new fields an episode is today's: the map's start and goal, 6 walkers, speed 1
+    train = marl_nav.load_scenario("train")
+    state = train.initial_state(range(10))
+    assert (state.robot == train.start).all() and (state.goal == train.goal).all()
+    assert (present(state) == 6).all() and (state.speed == 1).all()
+    assert train.with_overrides(speed=[3, 3]).speed_range is None  # lo == hi is that one number
+
+
+def fixed_twin(scenario, state, b):
+    """A fixed-layout scenario of env b's draw: its walls, start, goal, present walkers and speed."""
+    walkers = state.obstacles[b, : present(state)[b]]
+    return replace(
+        scenario,
+        walls=state.walls[b].copy(),
+        start=tuple(int(v) for v in state.robot[b]),
+        goal=tuple(int(v) for v in state.goal[b]),
+        obstacles=tuple(map(tuple, walkers.tolist())),
+        speed=int(state.speed[b]),
+        speed_range=None,
+        generator=None,
+    )
+
+
+@pytest.mark.parametrize("collision", ["swept", "end", "enter"])
+def test_a_mixed_batch_equals_each_env_as_a_fixed_scenario(collision):
+    """Envs of different k and walker counts stepped together play exactly what each plays alone
+    as a fixed scenario of its draw: the same walker trajectories, rewards and outcomes."""
+    scenario = marl_nav.load_scenario("train", collision=collision, actions=5, **RANDOM)
+    seeds = [11, 12, 13, 14, 15, 16]
+    state = scenario.initial_state(seeds)
+    assert len(set(state.speed.tolist())) > 1 and len(set(present(state).tolist())) > 1
+    params, walk = scenario.params(), obstacle_policy("random_walk")
+    twins = [fixed_twin(scenario, state, b) for b in range(len(seeds))]
+    alone = [t.initial_state([s]) for t, s in zip(twins, seeds, strict=True)]
+    actions = np.random.default_rng(0).integers(5, size=(40, len(seeds)))
+    running = np.ones(len(seeds), dtype=bool)
+    for step in range(40):
+        _, obstacle_obs = core.observe(params, state)
+        result = core.step(params, state, actions[step], walk(obstacle_obs))
+        for b in np.flatnonzero(running):
+            twin, mine = twins[b], alone[b]
+            tp = twin.params()
+            _, own_obs = core.observe(tp, mine)
+            n, k = tp.n_obstacles, tp.speed
+            np.testing.assert_array_equal(obstacle_obs[b, :n, : 8 + k], own_obs[0])
+            assert not obstacle_obs[b, n:].any() and not obstacle_obs[b, :, 8 + k :].any()
+            own = core.step(tp, mine, actions[step, b : b + 1], walk(own_obs))
+            assert (result.reward[b], result.outcome[b]) == (own.reward[0], own.outcome[0])
+            np.testing.assert_array_equal(state.obstacles[b, :n], mine.obstacles[0])
+            np.testing.assert_array_equal(state.robot[b], mine.robot[0])
+            np.testing.assert_array_equal(result.trajectory[b, : k + 1, :n], own.trajectory[0])
+            # after its own k sub-moves an env's walkers stay put; absent ones never move
+            assert (result.trajectory[b, k:, :n] == own.trajectory[0, k]).all()
+            assert (result.trajectory[b, :, n:] == core.ABSENT).all()
+        running &= result.outcome == core.Outcome.RUNNING
+        if not running.any():
+            break
+        # finished envs are not stepped again: keep them in the batch with a fresh episode
+        done = ~running
+        if done.any():
+            core.assign(state, done, scenario.initial_state(np.array(seeds)[done] + 1000))
+
+
+def test_an_absent_walker_is_seen_by_nothing():
+    params, state = world(
+        """
+        .....
+        .R.0.
+        .....
+        ..1.G
+        """,
+        speed=2,
+    )
+    params = replace(params, observation="local", observe_speed=True, sensing_radius=2)
+    state.obstacles[0, 1] = core.ABSENT  # walker 1 absent
+    state.previous = state.obstacles.copy()
+    state.speed[:] = 1
+    robot_obs, obstacle_obs = core.observe(params, state)
+    window, features = core.split_local(params, robot_obs)
+    assert window[0, 1].sum() == 1 and window[0, 1, 4, 2] == 1  # only walker 0, two cells right of the robot
+    assert features[0, -1] == 1 / 16  # this env's k, not the batch's 2
+    assert not obstacle_obs[0, 1].any()  # an absent walker observes zeros
+    assert obstacle_obs[0, 0, 9] == 0 and obstacle_obs[0, 0, 8] > 0  # noise only for its own k = 1
+    result = core.step(params, state, np.array([3]), np.array([[[2, 2], [0, 0]]]))
+    assert (state.obstacles[0, 1] == core.ABSENT).all() and result.outcome[0] == core.Outcome.RUNNING
+    assert (result.trajectory[0, 1] == result.trajectory[0, 2]).all()  # k = 1: the second sub-move is not made
+
+
+def test_the_scenario_file_fields_and_their_errors():
+    text = (
+        'name = "r"\nmap = """\nS....\n.....\n.....\n.....\n....G\n"""\n[obstacles]\nspeed = [2, 4]\n'
+        "[generator]\nn_obstacles = [1, 3]\nrandom_start_goal = true\nmin_start_goal_distance = 6\n"
+    )
+    s = parse_scenario(text, "r.toml")
+    assert (s.speed, s.speed_range) == (4, (2, 4))
+    assert (s.generator.n_obstacles, s.generator.n_obstacles_range) == (3, (1, 3))
+    state = s.initial_state(range(30))
+    assert set(state.speed.tolist()) <= {2, 3, 4} and set(present(state).tolist()) <= {1, 2, 3}
+    for bad, field in (
+        ("speed = [2, 4]", "speed = [4, 2]"),
+        ("speed = [2, 4]", "speed = [0, 4]"),
+        ("speed = [2, 4]", "speed = [2, 40]"),
+        ("n_obstacles = [1, 3]", "n_obstacles = [1, 2, 3]"),
+        ("min_start_goal_distance = 6", "min_start_goal_distance = 9"),
+        ("random_start_goal = true", "random_start_goal = 1"),
+    ):
+        with pytest.raises(ScenarioError, match=r"^r\.toml: field '(obstacles|generator)\."):
+            parse_scenario(text.replace(bad, field), "r.toml")
+
+
+def test_the_overrides_and_their_errors():
+    assert marl_nav.load_scenario("B", speed=[1, 6]).speed_range == (1, 6)  # a speed range fits any map
+    with pytest.raises(ScenarioError, match="n_obstacles.*fixed layout"):
+        marl_nav.load_scenario("B", n_obstacles=[1, 2])
+    with pytest.raises(ScenarioError, match="random_start_goal.*fixed layout"):
+        marl_nav.load_scenario("A", random_start_goal=True)
+    with pytest.raises(ScenarioError, match="field 'speed'"):
+        marl_nav.load_scenario("train", speed=[1, "x"])
+    s = marl_nav.load_scenario("train", **RANDOM).with_overrides(speed=2, n_obstacles=4, random_start_goal=False)
+    assert s.speed_range is None and s.generator.n_obstacles_range is None and not s.generator.random_start_goal
+
+
+def test_the_oracle_and_a_planner_on_randomized_tasks():
+    from marl_nav.evaluation import run_episodes
+    from marl_nav.policies.oracle import solve_all
+    from marl_nav.policies.registry import make_planner
+
+    scenario = marl_nav.load_scenario("train", **RANDOM)
+    seeds = [1, 2, 3, 4]
+    state = scenario.initial_state(seeds)
+    batched = solve_all(scenario, seeds)
+    for b, seed in enumerate(seeds):  # the batched sweep equals the fixed twin's
+        (alone,) = solve_all(fixed_twin(scenario, state, b), [seed])
+        assert (batched[b].steps, batched[b].actions) == (alone.steps, alone.actions)
+    episodes = run_episodes(scenario, make_planner("astar"), seeds)
+    assert len(episodes.outcome) == 4
+
+
+def test_train_takes_them_as_scenario_overrides():
+    from marl_nav import cli
+    from marl_nav.rl.config import config_from_args
+    from marl_nav.rl.factories import make_scenario
+
+    overrides = ["speed=[1, 6]", "n_obstacles=[2, 8]", "random_start_goal=true"]
+    cfg = config_from_args(cli.build_parser().parse_args(["train", "--scenario-overrides", *overrides]))
+    scenario = make_scenario(cfg)
+    assert scenario.speed_range == (1, 6) and scenario.generator.n_obstacles_range == (2, 8)
+    assert scenario.generator.random_start_goal
