@@ -233,7 +233,7 @@ class AStarPlanner(Planner):
 
     def reset(self, scenario, state, seed: int) -> None:
         self.radius = sensing_radius(scenario, self.config.sensing_radius, self.config.full_knowledge)
-        self.speed = scenario.speed
+        self.speed = int(state.speed[0]) or scenario.speed  # this episode's k (a speed range draws it)
         self.walls = state.walls[0].copy()
         self.goal = state.goal[0].copy()
         self.moves = RobotMoves.on(self.walls, scenario.actions)

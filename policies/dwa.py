@@ -99,7 +99,7 @@ class DWAPlanner(Planner):
 
     def reset(self, scenario, state, seed: int) -> None:
         self.radius = sensing_radius(scenario, self.config.sensing_radius, self.config.full_knowledge)
-        self.speed = scenario.speed
+        self.speed = int(state.speed[0]) or scenario.speed  # this episode's k (a speed range draws it)
         self.walls = state.walls[0].copy()
         self.goal = (int(state.goal[0, 0]), int(state.goal[0, 1]))
         self.moves = RobotMoves.on(self.walls, scenario.actions)
