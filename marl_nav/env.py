@@ -66,6 +66,12 @@ class NavParallelEnv(ParallelEnv):
     else +0.2 closer to the goal, -0.2 farther, -0.1 same Euclidean distance (a wait, or a diagonal
     move that keeps it; with the paper's 4 moves it never happens). Obstacles get 0.
 
+    ## Global state
+    `state()` (PettingZoo's API; `state_space` is `Box(0, 1, (4 W H + 2,), float32)`) returns
+    `core.global_state`: channels static, goal, robot, walkers of the W x H grid, each x-major
+    (entry c W H + x H + y), 1.0 where it holds; then t / max_steps and k / 16. What a centralized
+    critic needs; `PettingZooWrapper(env, return_state=True)` passes it on as "state".
+
     ## Termination and truncation
     Every agent ends together: terminated on success or collision, truncated at `max_steps`
     (paper 200). `agents` is empty after the episode ends. `infos["robot"]` holds `outcome`, a
@@ -116,7 +122,15 @@ class NavParallelEnv(ParallelEnv):
         self._action_spaces = {"robot": spaces.Discrete(self.sim.params.actions)} | {
             a: spaces.MultiDiscrete([core.N_SUBMOVES] * k) for a in self.obstacle_names
         }
+        self.state_space = spaces.Box(0.0, 1.0, (core.state_dim(params),), np.float32)
         self.np_random, _ = seeding.np_random(None)
+
+    def state(self) -> np.ndarray:
+        """The global state (`core.global_state`): walls, goal, robot and walkers as 4 W x H
+        channels, then t / max_steps and k / 16; `state_space` is its Box."""
+        if self.sim.state is None:
+            raise RuntimeError("state() called before reset()")
+        return core.global_state(self.sim.params, self.sim.state)[0]
 
     def observation_space(self, agent: str) -> spaces.Space:
         return self._observation_spaces[agent]

@@ -47,6 +47,7 @@ The top line of the map is y = H - 1 (y points up), the first column is x = 0.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
@@ -202,7 +203,9 @@ class Scenario:
             if key == "rewards":
                 if isinstance(value, dict):
                     overrides[key] = _rewards(where, value)
-                elif not isinstance(value, Rewards):
+                elif isinstance(value, Rewards):
+                    _rewards(where, {f.name: float(getattr(value, f.name)) for f in fields(Rewards)})  # finite
+                else:
                     raise ScenarioError(
                         f"{where}: override 'rewards': must be a Rewards or a dict of {', '.join(f.name for f in fields(Rewards))}"
                     )
@@ -432,7 +435,7 @@ def load_scenario(scenario: str | Path | Scenario, **overrides: Any) -> Scenario
             f"{path}: {what}; give a shipped name ({', '.join(list_scenarios())}) or a path to a scenario .toml file"
         )
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (some editors write one) is dropped
     except (OSError, UnicodeDecodeError) as err:
         raise ScenarioError(f"{path}: cannot read: {err}") from None
     return parse_scenario(text, source=str(path)).with_overrides(**overrides)
@@ -440,6 +443,7 @@ def load_scenario(scenario: str | Path | Scenario, **overrides: Any) -> Scenario
 
 def parse_scenario(text: str, source: str = "<memory>") -> Scenario:
     """Parse and validate scenario TOML text; `source` names it in error messages."""
+    text = text.removeprefix("\ufeff")  # a UTF-8 byte-order mark, decoded
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
@@ -562,6 +566,8 @@ def _rewards(source: str, table: dict) -> Rewards:
             )
         if type(value) not in (int, float):
             raise ScenarioError(f"{source}: field 'rewards.{key}': must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ScenarioError(f"{source}: field 'rewards.{key}': must be a finite number, got {value!r}")
     return Rewards(**{k: float(v) for k, v in table.items()})
 
 

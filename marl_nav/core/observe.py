@@ -196,3 +196,33 @@ def observe(params: Params, state: State, obstacles: bool = True) -> tuple[np.nd
             params.observe_speed, params.map_noise, robot_obs,
         )  # fmt: skip
     return robot_obs, (obstacle_obs if obstacles else None)
+
+
+# The global state (PettingZoo's `state()`, TorchRL's "state"): what the whole world holds, in a
+# fixed size whatever the walker count (docs/env-spec.md section 10).
+STATE_CHANNELS = ("static", "goal", "robot", "walkers")
+STATE_FEATURES = ("t", "speed")
+
+
+def state_dim(params: Params) -> int:
+    """Length of the global state: 4 W H + 2."""
+    return len(STATE_CHANNELS) * params.width * params.height + len(STATE_FEATURES)
+
+
+def global_state(params: Params, state: State) -> np.ndarray:
+    """(B, 4 W H + 2) float32 in [0, 1]: the channels `STATE_CHANNELS` of the (W, H) grid, each in
+    x-major order (entry c W H + x H + y is channel c at cell (x, y)): 1.0 on a static obstacle,
+    the goal, the robot, a present walker; then t / max_steps and the environment's k / 16."""
+    batch, w, h = state.walls.shape
+    out = np.zeros((batch, len(STATE_CHANNELS) * w * h + len(STATE_FEATURES)), dtype=np.float32)
+    grid = out[:, : len(STATE_CHANNELS) * w * h].reshape(batch, len(STATE_CHANNELS), w, h)
+    rows = np.arange(batch)
+    grid[:, 0] = state.walls
+    grid[rows, 1, state.goal[:, 0], state.goal[:, 1]] = 1.0
+    grid[rows, 2, state.robot[:, 0], state.robot[:, 1]] = 1.0
+    env, walker = np.nonzero(state.obstacles[..., 0] >= 0)  # absent walkers (core.ABSENT) are nowhere
+    cells = state.obstacles[env, walker]
+    grid[env, 3, cells[:, 0], cells[:, 1]] = 1.0
+    out[:, -2] = np.minimum(state.t / params.max_steps, 1.0)
+    out[:, -1] = np.where(state.speed > 0, state.speed, params.speed) / MAX_SPEED
+    return out

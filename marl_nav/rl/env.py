@@ -21,6 +21,7 @@ so a policy written for one runs on the other:
 | ("obstacle", "reward") | [*B, K, 1] | float32 (always 0) |
 | ("obstacle", "done" / "terminated" / "truncated") | [*B, K, 1] | bool |
 | "done" / "terminated" / "truncated" | [*B, 1] | bool |
+| "state" | [*B, 4 W H + 2] | float32 in [0, 1], with `return_state=True` only: `core.global_state` (walls, goal, robot, walkers as W x H channels, then t / max_steps and k / 16), as `PettingZooWrapper(..., return_state=True)` gives it |
 
 Seeding follows TorchRL's convention for a batch of environments (`SerialEnv`): env 0 gets the
 seed s, env i + 1 gets `torchrl._utils.seed_generator(seed of env i)`. Each env then plays the
@@ -103,6 +104,8 @@ class NavEnv(EnvBase):
             False, one-hot: ("robot", "action") [*B, 1, n], ("obstacle", "action") [*B, K, k, 5].
         obstacle_policy: drives the obstacles when a step's tensordict has no
             ("obstacle", "action"); default the scenario's policy.
+        return_state: also write the global state "state" [*B, 4 W H + 2] (`core.global_state`,
+            what a centralized critic reads), as `PettingZooWrapper(..., return_state=True)` does.
         **overrides: scenario overrides (`marl_nav.scenario.OVERRIDES`: speed, max_steps, lidar_range,
             diagonals, actions, collision, obstacle_policy, rewards).
 
@@ -120,6 +123,7 @@ class NavEnv(EnvBase):
         device="cpu",
         obstacle_policy: str | ObstaclePolicy | None = None,
         categorical_actions: bool = True,
+        return_state: bool = False,
         **overrides,
     ):
         if isinstance(obstacle_policy, (str, Path)):  # a spec is a scenario field: loaded and checked with it
@@ -129,6 +133,7 @@ class NavEnv(EnvBase):
         if len(batch_size) == 0 or any(b < 1 for b in batch_size):
             raise ValueError(f"NavEnv: batch_size must be a non-empty shape of positive sizes, got {list(batch_size)}")
         super().__init__(device=device, batch_size=batch_size, allow_done_after_reset=False)
+        self._return_state = bool(return_state)
         self.scenario = scenario
         self.params = scenario.params()
         self.obstacle_policy = _obstacle_policy(obstacle_policy or scenario.obstacle_policy)
@@ -197,6 +202,8 @@ class NavEnv(EnvBase):
             actions[OBSTACLE] = Composite(action=obstacle_action, shape=(*B, K))
             rewards[OBSTACLE] = Composite(reward=Unbounded((*B, K, 1), device=dev), shape=(*B, K))
             dones[OBSTACLE] = _done_spec((*B, K), dev)
+        if self._return_state:
+            obs["state"] = Bounded(0.0, 1.0, (*B, core.state_dim(self.params)), dtype=torch.float32, device=dev)
         self.observation_spec = Composite(obs, shape=B, device=dev)
         self.action_spec = Composite(actions, shape=B, device=dev)
         self.reward_spec = Composite(rewards, shape=B, device=dev)
@@ -371,6 +378,8 @@ class NavEnv(EnvBase):
             if reward is not None:
                 obstacle["reward"] = torch.zeros((*B, K, 1), dtype=torch.float32)
             out[OBSTACLE] = new(obstacle, batch_size=self._obstacle_shape, device=cpu)
+        if self._return_state:
+            out["state"] = torch.from_numpy(core.global_state(self.params, self._live.state)).view(*B, -1)
         td = new(out, batch_size=B, device=cpu)
         if self.device != _CPU:
             td = td.to(self.device)

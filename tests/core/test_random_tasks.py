@@ -246,3 +246,15 @@ def test_train_takes_them_as_scenario_overrides():
     scenario = make_scenario(cfg)
     assert scenario.speed_range == (1, 6) and scenario.generator.n_obstacles_range == (2, 8)
     assert scenario.generator.random_start_goal
+
+
+def test_the_worked_example_of_the_docs():
+    """docs/scenarios.md, "Randomized tasks": the numbers and the picture printed there."""
+    from pathlib import Path
+
+    s = marl_nav.load_scenario("train", speed=[1, 6], n_obstacles=[2, 8], random_start_goal=True)
+    st = s.initial_state([0, 1, 2])
+    assert st.robot.tolist() == [[4, 5], [9, 14], [10, 10]] and st.goal.tolist() == [[10, 14], [0, 8], [1, 4]]
+    assert st.speed.tolist() == [5, 4, 6] and present(st).tolist() == [5, 2, 3]
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "scenarios.md").read_text()
+    assert marl_nav.render.ansi(st, 0) in doc
