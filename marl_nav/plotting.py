@@ -51,8 +51,9 @@ def draw_state(
     img = np.empty((w, h, 3))
     img[:] = _rgb("free")
     img[walls] = _rgb("wall")
-    if show_start:
-        img[tuple(scenario.start)] = _rgb("start")
+    drawn_start = scenario.generator is not None and scenario.generator.random_start_goal
+    if show_start and not (drawn_start and state.t[i] > 0):  # a drawn start is the robot's cell at t = 0
+        img[tuple(state.robot[i] if drawn_start else scenario.start)] = _rgb("start")
     img[tuple(state.goal[i])] = _rgb("goal")
     ax.imshow(img.transpose(1, 0, 2), origin="lower", extent=(-0.5, w - 0.5, -0.5, h - 0.5), interpolation="nearest")
     # cell borders
@@ -96,8 +97,13 @@ def legend_handles():
 
 def scenario_title(scenario: Scenario, state: State | None = None, i: int = 0) -> str:
     """`A: 8 static, 3 dynamic, k=1` (static cells counted on `state` when given)."""
-    walls = scenario.walls if state is None else state.walls[i]
-    return f"{scenario.name}: {int(walls.sum())} static, {scenario.n_obstacles} dynamic, k={scenario.speed}"
+    if state is None:
+        return (
+            f"{scenario.name}: {int(scenario.walls.sum())} static, {scenario.n_obstacles} dynamic, k={scenario.speed}"
+        )
+    walkers = int((state.obstacles[i, :, 0] >= 0).sum())  # absent walkers (core.ABSENT) aside
+    k = int(state.speed[i]) or scenario.speed
+    return f"{scenario.name}: {int(state.walls[i].sum())} static, {walkers} dynamic, k={k}"
 
 
 def scenario_figure(

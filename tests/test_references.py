@@ -123,6 +123,19 @@ def test_hindsight_equals_the_oracle_with_walkers_standing_still(name, actions):
     assert (episodes.outcome == core.Outcome.SUCCESS).all()
 
 
+def test_hindsight_on_randomized_tasks():
+    # random start and goal without walkers: the oracle's shortest path, as on a fixed map
+    scenario = load_scenario("train", random_start_goal=True, n_obstacles=0)
+    seeds = [0, 1, 2]
+    episodes = run_episodes(scenario, HindsightPlanner(samples=2), seeds)
+    assert episodes.steps.tolist() == [s.steps for s in solve_all(scenario, seeds)]
+    # walker counts and speeds drawn per episode (absent walkers, mixed k in its sampled futures)
+    scenario = load_scenario("train", random_start_goal=True, n_obstacles=[0, 4], speed=[1, 3])
+    hindsight = run_episodes(scenario, HindsightPlanner(samples=8), seeds)
+    random = run_episodes(scenario, make_planner("random"), seeds)
+    assert (hindsight.outcome == core.Outcome.SUCCESS).sum() >= (random.outcome == core.Outcome.SUCCESS).sum()
+
+
 def test_hindsight_is_never_below_random_and_is_reproducible():
     scenario = load_scenario("C", speed=2)
     seeds = eval_seeds(12)

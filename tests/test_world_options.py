@@ -169,6 +169,13 @@ def test_the_randomized_task_flags(capsys):
     assert world_overrides(parser.parse_args(["simulate", "--n-obstacles", "3"])) == {"n_obstacles": 3}
     argv = ["simulate", "--scenario", "train", "--policy", "astar", "--episodes", "2", *flags]
     assert cli.main(argv) == 0
+    capsys.readouterr()
+    assert cli.main(["scenarios", "show", "train", *flags, "--samples", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "start and goal drawn per episode, at least 16 apart" in out
+    assert "dynamic      2-8 obstacles, policy random_walk, speed k = 1-6 (ranges drawn per episode)" in out
+    layout = out.split("moves):\n")[1].split("\n\n")[0]
+    assert layout.count("S") == layout.count("G") == 1 and 2 <= layout.count("o") <= 8
 
 
 def test_compare_passes_the_flags_to_every_map(tmp_path):

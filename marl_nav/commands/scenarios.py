@@ -71,12 +71,17 @@ def summary(s: Scenario) -> dict[str, str]:
         "name": s.name,
         "size": f"{s.width}x{s.height}",
         "static": static,
-        "dynamic": str(s.n_obstacles),
+        "dynamic": _drawn(s.n_obstacles, s.generator.n_obstacles_range if s.generator else None),
         "path": path,
-        "speed": str(s.speed),
+        "speed": _drawn(s.speed, s.speed_range),
         "policy": s.obstacle_policy,
         "description": s.description,
     }
+
+
+def _drawn(value: int, bounds: tuple[int, int] | None) -> str:
+    """`6`, or `2-8` for a range drawn per episode."""
+    return f"{bounds[0]}-{bounds[1]}" if bounds else str(value)
 
 
 def run_list(args) -> int:
@@ -103,7 +108,12 @@ def describe(s: Scenario) -> str:
     lines = [
         f"scenario     {s.name}: {s.description}",
         f"file         {s.source}",
-        f"grid         {s.width} x {s.height}, start {s.start}, goal {s.goal}",
+        f"grid         {s.width} x {s.height}, "
+        + (
+            f"start and goal drawn per episode, at least {s.generator.min_start_goal_distance} apart (Manhattan)"
+            if s.generator and s.generator.random_start_goal
+            else f"start {s.start}, goal {s.goal}"
+        ),
         f"static       {summary(s)['static']} cells" + (", drawn per episode" if s.generator else ""),
         "path         "
         + (
@@ -111,7 +121,8 @@ def describe(s: Scenario) -> str:
             if s.generator
             else f"{summary(s)['path']} moves from start to goal around the static obstacles"
         ),
-        f"dynamic      {s.n_obstacles} obstacles, policy {s.obstacle_policy}, speed k = {s.speed}",
+        f"dynamic      {summary(s)['dynamic']} obstacles, policy {s.obstacle_policy}, speed k = {summary(s)['speed']}"
+        + (" (ranges drawn per episode)" if "-" in summary(s)["dynamic"] + summary(s)["speed"] else ""),
         f"max_steps    {s.max_steps}",
         f"lidar_range  {s.lidar_range}",
         f"robot        {s.actions} actions ({describe_actions(s.actions)}), collision reading {s.collision}"
@@ -123,7 +134,7 @@ def describe(s: Scenario) -> str:
         g = s.generator
         lines.append(
             f"generator    wall_density {g.wall_density[0]:g}..{g.wall_density[1]:g}, "
-            f"n_obstacles {g.n_obstacles}, clearance {g.clearance} (new layout per episode seed)"
+            f"n_obstacles {summary(s)['dynamic']}, clearance {g.clearance} (new layout per episode seed)"
         )
     return "\n".join(lines)
 
@@ -133,7 +144,11 @@ def layout_ascii(s: Scenario, seed: int) -> str:
     from dataclasses import replace
 
     state = s.initial_state([seed])
-    fixed = replace(s, walls=state.walls[0], obstacles=tuple(map(tuple, state.obstacles[0].tolist())), generator=None)
+    walkers = state.obstacles[0][state.obstacles[0, :, 0] >= 0]  # absent walkers (core.ABSENT) are not drawn
+    start, goal = (tuple(int(v) for v in cell) for cell in (state.robot[0], state.goal[0]))
+    fixed = replace(
+        s, walls=state.walls[0], start=start, goal=goal, obstacles=tuple(map(tuple, walkers.tolist())), generator=None
+    )
     return fixed.ascii()
 
 
@@ -153,8 +168,9 @@ def run_show(args) -> int:
             continue
         n = args.samples if args.samples is not None else 4
         for seed in range(args.seed, args.seed + n):
-            walls = s.initial_state([seed]).walls[0]
-            moves = shortest_path_length(walls, s.start, s.goal)
+            state = s.initial_state([seed])
+            walls = state.walls[0]
+            moves = shortest_path_length(walls, state.robot[0], state.goal[0])
             print(f"layout for seed {seed} ({int(walls.sum())} static cells, path {moves} moves):")
             print(layout_ascii(s, seed))
             print()

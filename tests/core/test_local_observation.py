@@ -209,6 +209,8 @@ def test_every_random_stream_has_its_own_salt():
     from marl_nav.core import rng
     from marl_nav.core.waypoints import WAYPOINT_SALT
     from marl_nav.policies.obstacles import Mixture
+    from marl_nav.scenario import COUNT_SALT, GOAL_SALT, SPEED_SALT, START_SALT
 
     salts = [rng._COUNTER_SALT, rng.LIDAR_SALT, rng.MAP_SALT, WAYPOINT_SALT, Mixture.MEMBER_SALT]
+    salts += [START_SALT, GOAL_SALT, COUNT_SALT, SPEED_SALT]  # the randomized tasks' draws
     assert len({int(s) for s in salts}) == len(salts)
