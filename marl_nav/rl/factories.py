@@ -521,6 +521,54 @@ def lane_transitions(obs, action, next_obs, result) -> TensorDict:
     return new({ROBOT: new(now, batch_size=shape, device=cpu), "next": nested}, batch_size=shape, device=cpu)
 
 
+class LaneReplay:
+    """Writes and reads the lanes' `LazyTensorStorage` (`make_lane_storage`) on the lean loop's hot path.
+
+    Row writes go through `storage.set` until the storage is full; from then on they go straight
+    into its leaf tensors (the values `set` would write, without a TensorDict per step).
+    `sample(index, lanes)` gathers every leaf at (index, lanes) into a TensorDict of the layout
+    and values `storage.get((index, lanes))` gives. The storage stays the object that is
+    checkpointed and restored.
+    """
+
+    def __init__(self, storage: LazyTensorStorage):
+        self.storage = storage
+        self._tree = None  # the storage's leaves as nested plain dicts, bound once it is full
+
+    def write(self, cursor: int, obs, action, next_obs, result) -> None:
+        storage = self.storage
+        if self._tree is None:
+            if len(storage) < storage.max_size:
+                storage.set(cursor, lane_transitions(obs, action, next_obs, result))
+                return
+            self._tree = _leaf_tree(storage._storage)
+            self._now, self._later = self._tree[ROBOT], self._tree["next"][ROBOT]
+        now, later = self._now, self._later
+        now["observation"][cursor] = torch.from_numpy(obs)
+        now["action"][cursor] = torch.from_numpy(np.asarray(action, dtype=np.int64))
+        later["observation"][cursor] = torch.from_numpy(next_obs)
+        later["reward"][cursor, :, 0] = torch.from_numpy(result.reward)
+        later["done"][cursor, :, 0] = torch.from_numpy(result.terminated | result.truncated)
+        later["terminated"][cursor, :, 0] = torch.from_numpy(result.terminated)
+
+    def sample(self, index: torch.Tensor, lanes: torch.Tensor) -> TensorDict:
+        tree = self._tree if self._tree is not None else _leaf_tree(self.storage._storage)
+        return _gather(tree, (index, lanes), torch.broadcast_shapes(index.shape, lanes.shape))
+
+    def __len__(self) -> int:
+        return len(self.storage)
+
+
+def _leaf_tree(td: TensorDict) -> dict:
+    return {k: _leaf_tree(v) if isinstance(v, TensorDict) else v for k, v in td.items()}
+
+
+def _gather(tree: dict, index, shape: torch.Size) -> TensorDict:
+    cpu = torch.device("cpu")
+    out = {k: _gather(v, index, shape) if isinstance(v, dict) else v[index] for k, v in tree.items()}
+    return TensorDict._new_unsafe(out, batch_size=shape, device=cpu)
+
+
 # ---------------------------------------------------------------------------------------------
 # TorchRL loggers, for every trainer
 

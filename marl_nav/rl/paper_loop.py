@@ -151,6 +151,7 @@ def _lockstep(cfgs, outs, states, scenarios, progress: bool) -> list[dict]:
     else:
         envs = F.make_lane_envs(cfg, [c.seed for c in cfgs], scenarios)
     update = F.make_update(cfg, loss_fn, optimizer, per_lane=True)  # compiled with cfg.compile
+    replay = F.LaneReplay(storage)
     compiling = cfg.compile
     lane_index = torch.arange(n)
     n_actions = envs.params.actions  # the scenario's action set (4: the paper's)
@@ -192,24 +193,24 @@ def _lockstep(cfgs, outs, states, scenarios, progress: bool) -> list[dict]:
         # --- step every lane's env and store its transition in row `cursor` -------------------
         obs = envs.robot_obs
         result = envs.step(action)
-        storage.set(cursor, F.lane_transitions(obs, action, envs.robot_obs, result))
+        replay.write(cursor, obs, action, envs.robot_obs, result)
         cursor = (cursor + 1) % cfg.buffer_size
 
         # --- learning: each lane samples its own mini-batch, one stacked DQNLoss + Adam step ---
         for lane in lanes:
             lane.counters["env_steps"] += 1
-        learning = len(storage) >= max(cfg.learning_starts, cfg.batch_size)
+        learning = len(replay) >= max(cfg.learning_starts, cfg.batch_size)
         if learning:
             for lane in lanes:
                 lane.counters["update_credit"] += cfg.updates_per_step
         while learning and lanes[0].counters["update_credit"] >= 1.0:
             index = torch.stack(
-                [torch.randint(len(storage), (cfg.batch_size,), generator=lane.generator) for lane in lanes], 1
+                [torch.randint(len(replay), (cfg.batch_size,), generator=lane.generator) for lane in lanes], 1
             )
             if compiling:  # the first call of this process compiles: seconds of a silent bar
                 bar.set_postfix_str("compiling the gradient step (first one only)", refresh=True)
                 compiling = False
-            lane_loss = update(storage.get((index, lane_index))).numpy()  # (N,) each lane's mean TD loss
+            lane_loss = update(replay.sample(index, lane_index)).numpy()  # (N,) each lane's mean TD loss
             for i, lane in enumerate(lanes):
                 lane.counters["update_credit"] -= 1.0
                 lane.counters["updates"] += 1
