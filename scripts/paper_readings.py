@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import json
 from pathlib import Path
 
@@ -62,18 +63,27 @@ def success(scenario, planner, n: int) -> int:
 
 
 def evaluate_lane(lane: Path, n: int) -> dict:
+    """One seed's counts; cached in its folder for these `n` episodes, this best_model.pt and log.csv
+    (a run still training, or resumed, is evaluated again)."""
     cache = lane / "readings_eval.json"
-    if cache.is_file():
-        cached = json.loads(cache.read_text())
-        if cached.get("episodes") == n:
-            return cached
-    cfg = read_config(lane)
     with open(lane / "log.csv", newline="") as f:
         rows = list(csv.DictReader(f))
+    weights = hashlib.sha256((lane / "best_model.pt").read_bytes()).hexdigest()
+    if cache.is_file():
+        cached = json.loads(cache.read_text())
+        if (cached.get("episodes"), cached.get("best_model_sha256"), cached.get("training_episodes")) == (
+            n,
+            weights,
+            len(rows),
+        ):
+            return cached
+    cfg = read_config(lane)
     planner = DQNPlanner(lane)
     result = {
         "seed": cfg["seed"],
         "episodes": n,
+        "training_episodes": len(rows),
+        "best_model_sha256": weights,
         "training_last_100": sum(int(r["success"]) for r in rows[-100:]),
         "maps": {m: success(test_scenario(m, cfg), planner, n) for m in MAPS},
         "speeds": {str(k): success(test_scenario("B", cfg, speed=k), planner, n) for k in SPEEDS},
@@ -143,13 +153,15 @@ def markdown(readings: list[dict], labels: list[str], n: int) -> str:
         f"IQM over seeds with stratified-bootstrap 95 % intervals (rliable), % success; greedy on {n} test"
         " episodes per map (selected weights).",
         "",
-        "| reading | seeds | last-100 training | A | B | C | D | A-D pooled | astar-beams A / B / C / D |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| reading | seeds | episodes trained | last-100 training | A | B | C | D | A-D pooled | astar-beams A / B / C / D |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for label, r in zip(labels, readings, strict=True):
         ref = " / ".join(f"{100 * r['astar_beams'][m]:.1f}" for m in MAPS)
         cells = " | ".join(_ci(r["maps"], j) for j in range(5))
-        lines.append(f"| {label} | {len(r['seeds'])} | {_ci(r['training'], 0)} | {cells} | {ref} |")
+        played = sorted(s["training_episodes"] for s in r["per_seed"])
+        trained = f"{played[0]}" if played[0] == played[-1] else f"{played[0]}-{played[-1]}"
+        lines.append(f"| {label} | {len(r['seeds'])} | {trained} | {_ci(r['training'], 0)} | {cells} | {ref} |")
     lines += [
         "",
         "The paper's criteria for the median seed (Fisher p against the paper's k/10; consistent = p >= 0.05):",
