@@ -91,7 +91,10 @@ class NavParallelEnv(ParallelEnv):
     `marl_nav.parallel_env("A", speed=3, actions=5, observation="local")` overrides scenario
     fields: `speed`, `max_steps`, `lidar_range`, `actions`, `collision`, `observation`
     (`diagonals`), `sensing_radius`, `observe_speed`, `observe_goal_field`, `lidar_noise`,
-    `map_noise`, `obstacle_policy` or `rewards` (`marl_nav.scenario.OVERRIDES`).
+    `map_noise`, `obstacle_policy` or `rewards` (`marl_nav.scenario.OVERRIDES`), and the randomized
+    tasks (docs/scenarios.md): `speed=[lo, hi]`, `n_obstacles` (a number or [lo, hi]),
+    `random_start_goal`, `min_start_goal_distance`. With a walker range the agents are the
+    largest count; an episode's absent walkers observe zeros and their actions are ignored.
     """
 
     metadata = {

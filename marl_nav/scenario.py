@@ -255,12 +255,17 @@ class Scenario:
         state = make_state(self.params(), self.walls[None], [self.goal], [self.start], self.obstacles, [0])
         return state.walls, state.goal, state.robot, state.obstacles, state.goal_distance
 
+    @cached_property
+    def _start_goal_candidates(self) -> tuple[np.ndarray, np.ndarray]:
+        """`start_goal_candidates` of the map, searched once (every reset draws from them)."""
+        return start_goal_candidates(self.walls, self.generator.min_start_goal_distance)
+
     def _generate(self, params: Params, key: np.uint64) -> State:
         gen = self.generator
         rng = np.random.default_rng(int(key))
         start, goal = self.start, self.goal
         if gen.random_start_goal:
-            start, goal = draw_start_goal(self.walls, gen.min_start_goal_distance, key)
+            start, goal = draw_start_goal(self.walls, gen.min_start_goal_distance, key, self._start_goal_candidates)
         count = gen.n_obstacles
         if gen.n_obstacles_range is not None:
             count = int(draw_in_range(np.array([key], dtype=np.uint64), COUNT_SALT, gen.n_obstacles_range)[0])
@@ -317,14 +322,14 @@ def start_goal_candidates(walls: np.ndarray, distance: int) -> tuple[np.ndarray,
     return free, far
 
 
-def draw_start_goal(walls: np.ndarray, distance: int, key) -> tuple[tuple[int, int], tuple[int, int]]:
+def draw_start_goal(walls: np.ndarray, distance: int, key, candidates=None) -> tuple[tuple[int, int], tuple[int, int]]:
     """The episode's start and goal (the rule of docs/scenarios.md, "Randomized tasks").
 
     Start: candidate floor(u_s N_s) of the N_s free cells (x-major order) that have some free cell
     at Manhattan distance >= `distance`; goal: candidate floor(u_g N_g) of the N_g free cells at
     least that far from the start. u_s, u_g = `task_uniform(key, START_SALT / GOAL_SALT)`.
     """
-    free, far = start_goal_candidates(walls, distance)
+    free, far = candidates or start_goal_candidates(walls, distance)  # `candidates`: cached by the caller
     keys = np.array([key], dtype=np.uint64)
     starts = free[far.any(1)]
     start = starts[min(int(task_uniform(keys, START_SALT)[0] * len(starts)), len(starts) - 1)]

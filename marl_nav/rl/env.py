@@ -107,7 +107,10 @@ class NavEnv(EnvBase):
         return_state: also write the global state "state" [*B, 4 W H + 2] (`core.global_state`,
             what a centralized critic reads), as `PettingZooWrapper(..., return_state=True)` does.
         **overrides: scenario overrides (`marl_nav.scenario.OVERRIDES`: speed, max_steps, lidar_range,
-            diagonals, actions, collision, obstacle_policy, rewards).
+            actions, collision, observation, ..., obstacle_policy, rewards, and the randomized
+            tasks' speed=[lo, hi], n_obstacles, random_start_goal, min_start_goal_distance). A
+            batch may then mix speeds and walker counts: K and k of the specs are the largest,
+            absent walkers observe zeros and their actions are ignored (docs/env-spec.md section 2).
 
     The episode of an env ends (done) on success, collision or timeout; step it again only after
     resetting it (a `Collector` or `rollout` does so through the "_reset" mask).

@@ -67,6 +67,12 @@ class ObstacleEnv(NavEnv):
         super().__init__(scenario, batch_size, seed, device, None, categorical_actions, **overrides)
         if self.n_obstacles == 0:
             raise ValueError(f"ObstacleEnv: scenario {self.scenario.name!r} has no dynamic obstacles to learn")
+        drawn = self.scenario.speed_range or (self.scenario.generator and self.scenario.generator.n_obstacles_range)
+        if drawn:  # a learned obstacle policy is trained for one speed and one walker count
+            raise ValueError(
+                f"ObstacleEnv: scenario {self.scenario.name!r} draws its speed or walker count per episode"
+                f" ({list(drawn)}); obstacles learn at one speed and count: give a number"
+            )
         self.driver = driver
 
     def _make_specs(self) -> None:

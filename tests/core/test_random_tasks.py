@@ -258,3 +258,11 @@ def test_the_worked_example_of_the_docs():
     assert st.speed.tolist() == [5, 4, 6] and present(st).tolist() == [5, 2, 3]
     doc = (Path(__file__).resolve().parents[2] / "docs" / "scenarios.md").read_text()
     assert marl_nav.render.ansi(st, 0) in doc
+
+
+def test_learned_obstacles_refuse_a_drawn_speed_or_count():
+    from marl_nav.rl.obstacle_env import ObstacleEnv
+
+    for overrides in ({"speed": [1, 3]}, {"n_obstacles": [2, 4]}):
+        with pytest.raises(ValueError, match="draws its speed or walker count per episode"):
+            ObstacleEnv("train", robot="astar", **overrides)
