@@ -33,7 +33,7 @@ class Episodes:
     seeds: np.ndarray  # (n,) int64
     outcome: np.ndarray  # (n,) int8 core.Outcome
     steps: np.ndarray  # (n,) int64 robot steps taken
-    min_clearance: np.ndarray  # (n,) float64, cells (inf without dynamic obstacles)
+    min_clearance: np.ndarray  # (n,) float64, cells (inf without dynamic obstacles, nan if not tracked)
     plan_seconds: float = 0.0  # time spent in the planner (reset + act), all episodes
     paths: list[np.ndarray] | None = None  # per episode (steps + 1, 2) robot cells, when recorded
     tracks: list[np.ndarray] | None = None  # per episode (steps * k + 1, K, 2) obstacle cells
@@ -109,24 +109,25 @@ def run_planner_episodes(scenario: Scenario, planner, seeds: Iterable[int], reco
     return Episodes(seeds, outcome, steps, clearance, planning, paths, tracks)
 
 
-def run_batched_episodes(scenario: Scenario, planner, seeds: Iterable[int]) -> Episodes:
+def run_batched_episodes(scenario: Scenario, planner, seeds: Iterable[int], clearance: bool = True) -> Episodes:
     """Play all seeds at once with a planner that has `act_batch(obs (B, 8)) -> (B,)` actions.
 
     Every environment starts together; each step observes, drives the obstacles and acts for the
     whole running batch in one call each, and finished environments leave the batch. Torch runs
-    single-threaded meanwhile (`single_threaded_torch`).
+    single-threaded meanwhile (`single_threaded_torch`). Without `clearance` the minimum
+    clearance is not tracked (nan): the training's snapshot selection reads only outcomes and steps.
     """
     with single_threaded_torch():
-        return _run_batched(scenario, planner, seeds)
+        return _run_batched(scenario, planner, seeds, clearance)
 
 
-def _run_batched(scenario: Scenario, planner, seeds: Iterable[int]) -> Episodes:
+def _run_batched(scenario: Scenario, planner, seeds: Iterable[int], track_clearance: bool = True) -> Episodes:
     params, drive, seeds, outcome, steps = _prepare(scenario, seeds)
     n = len(seeds)
     state = scenario.initial_state(seeds)
     if n and hasattr(planner, "reset"):  # a batched planner checks the scenario there (the DQN: its action count)
         planner.reset(scenario, state, int(seeds[0]))
-    clearance = _clearance(state.robot, state.obstacles)
+    clearance = _clearance(state.robot, state.obstacles) if track_clearance else np.full(n, np.nan)
     alive = np.arange(n)
     planning = 0.0
     while alive.size:
@@ -136,7 +137,8 @@ def _run_batched(scenario: Scenario, planner, seeds: Iterable[int]) -> Episodes:
         actions = np.asarray(planner.act_batch(robot_obs), dtype=np.int64).reshape(-1)
         planning += time.perf_counter() - start
         result = core.step(params, state, actions, submoves)
-        clearance[alive] = np.minimum(clearance[alive], _clearance(state.robot, result.trajectory))
+        if track_clearance:
+            clearance[alive] = np.minimum(clearance[alive], _clearance(state.robot, result.trajectory))
         done = result.outcome != core.Outcome.RUNNING
         if done.any():
             outcome[alive[done]] = result.outcome[done]

@@ -38,7 +38,7 @@ COLUMNS = ["episode", "env_steps", "val_success", "val_mean_steps", "best"]
 def greedy_summary(q_net: torch.nn.Module, scenario: Scenario, seeds: np.ndarray) -> dict:
     """The greedy network on `seeds` of `scenario` (batched): episodes, successes, success_rate and
     mean_steps, the mean length of the successful episodes (None without one: strict JSON)."""
-    episodes = run_batched_episodes(scenario, DQNPlanner.from_network(q_net), seeds)
+    episodes = run_batched_episodes(scenario, DQNPlanner.from_network(q_net), seeds, clearance=False)
     success = episodes.outcome == core.Outcome.SUCCESS
     return {
         "episodes": int(len(success)),
