@@ -65,6 +65,11 @@ def test_pettingzoo_state_and_the_wrapper_and_navenv_agree():
         assert torch.equal(mine["state"], wrapped["state"].view(1, -1))
         assert mine["state"][0, -2] > 0  # t moved on
     assert "state" not in NavEnv("B", batch_size=[2], seed=0).reset()  # opt-in, as the wrapper's
+    # with randomized tasks too: a fixed size whatever the episode's walker count and speed
+    drawn = NavEnv("train", batch_size=[3], seed=0, return_state=True, speed=[1, 6], n_obstacles=[2, 8])
+    check_env_specs(drawn, seed=0)
+    td = drawn.reset()
+    np.testing.assert_array_equal(td["state"].numpy(), core.global_state(drawn.params, drawn.state))
 
 
 def test_the_example_of_the_env_spec():

@@ -266,3 +266,12 @@ def test_learned_obstacles_refuse_a_drawn_speed_or_count():
     for overrides in ({"speed": [1, 3]}, {"n_obstacles": [2, 4]}):
         with pytest.raises(ValueError, match="draws its speed or walker count per episode"):
             ObstacleEnv("train", robot="astar", **overrides)
+
+
+def test_the_mixed_speed_example_of_the_env_spec():
+    params = core.Params(width=6, height=1, n_obstacles=1, speed=3, actions=5)
+    walls = np.zeros((2, 6, 1), dtype=bool)
+    goal = [[5, 0], [5, 0]]
+    state = core.make_state(params, walls, goal, [[4, 0], [4, 0]], [[[0, 0]], [[0, 0]]], [0, 0], speed=[3, 1])
+    result = core.step(params, state, np.array([4, 4]), np.zeros((2, 1, 3), dtype=np.int64))  # wait; right x 3
+    assert result.trajectory[:, :, 0, 0].tolist() == [[0, 1, 2, 3], [0, 1, 1, 1]]
