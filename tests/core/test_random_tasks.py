@@ -275,3 +275,20 @@ def test_the_mixed_speed_example_of_the_env_spec():
     state = core.make_state(params, walls, goal, [[4, 0], [4, 0]], [[[0, 0]], [[0, 0]]], [0, 0], speed=[3, 1])
     result = core.step(params, state, np.array([4, 4]), np.zeros((2, 1, 3), dtype=np.int64))  # wait; right x 3
     assert result.trajectory[:, :, 0, 0].tolist() == [[0, 1, 2, 3], [0, 1, 1, 1]]
+
+
+def test_absent_walkers_in_the_evaluation_and_the_pictures():
+    from marl_nav.evaluation.episodes import _clearance
+    from marl_nav.render import COLORS
+
+    # the robot at (0, 0) is 2 cells from (-1, -1): an absent walker must not count as near
+    assert _clearance(np.array([[0, 0]]), np.array([[[-1, -1], [3, 4]]])).tolist() == [7.0]
+    assert _clearance(np.array([[0, 0]]), np.array([[[-1, -1]]])).tolist() == [np.inf]
+    env = marl_nav.parallel_env("train", render_mode="rgb_array", n_obstacles=[0, 2], random_start_goal=True)
+    env.reset(seed=4)
+    state = env.sim.state
+    image = env.render()  # y up: the cell (x, y) is the block at row H - 1 - y, column x
+    x, y = state.robot[0]
+    assert tuple(image[(14 - y) * 24 + 12, x * 24 + 12]) == COLORS["robot"]
+    red = np.all(image == np.array(COLORS["obstacle"], dtype=np.uint8), -1)
+    assert red.sum() // (23 * 23) == present(state)[0]  # absent walkers are not drawn
