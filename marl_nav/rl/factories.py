@@ -36,7 +36,7 @@ from marl_nav.models import q_network
 from marl_nav.policies import obstacle_policy
 from marl_nav.rl.config import TrainConfig
 from marl_nav.rl.modules import StackedMLP, direct_writes, is_import_reference, obstacle_module
-from marl_nav.scenario import Scenario, load_scenario
+from marl_nav.scenario import GENERATOR_OVERRIDES, Scenario, load_scenario
 
 ROBOT, OBSTACLE = "robot", "obstacle"
 OBS = (ROBOT, "observation")
@@ -84,10 +84,14 @@ def scenario_overrides(cfg: TrainConfig) -> dict:
 def make_scenario(cfg: TrainConfig, name: str | None = None) -> Scenario:
     """The training scenario (or `name`) with `scenario_overrides(cfg)`; the training scenario's
     walkers are the config's `obstacle_policy` when it names one (its validation episodes then meet
-    them too)."""
+    them too). A fixed map `name` (no [generator]) leaves out the generator's task draws."""
     overrides = scenario_overrides(cfg)
     if name is None and cfg.obstacle_policy and not is_import_reference(cfg.obstacle_policy):
         overrides["obstacle_policy"] = cfg.obstacle_policy
+    if name is not None and load_scenario(name).generator is None:
+        # a test map's layout, start and goal are its own: the training's task draws (walker
+        # count, start and goal) do not apply to it; its speed draw and world options do
+        overrides = {k: v for k, v in overrides.items() if k not in GENERATOR_OVERRIDES}
     return load_scenario(name or cfg.scenario, **overrides)
 
 
