@@ -56,7 +56,7 @@ def tiny(room: str, **changes) -> TrainConfig:
         updates_per_step=0.5,
         target_update=50,
         eps_frames=1500,
-        max_env_steps=4000,
+        max_env_steps=2000,
         max_steps=20,
         select_every=0,
         eval_episodes=0,
@@ -80,6 +80,20 @@ def test_robust_preset_senses_the_local_map_and_waits():
     assert cfg.target != "none" and cfg.double_dqn and cfg.n_step > 1 and cfg.prioritized
 
 
+def test_robust_preset_trains_on_randomized_tasks_and_evaluates_on_the_test_maps():
+    from marl_nav.rl import factories as F
+
+    cfg = preset("robust")
+    task = F.make_scenario(cfg)  # train: start and goal, walker count and speed drawn per episode
+    assert task.speed_range == (1, 6) and task.n_obstacles == 10
+    state = task.initial_state(list(range(20)))
+    assert len({tuple(g) for g in state.goal.tolist()}) > 1 and len(set(state.speed.tolist())) > 1
+    for name in cfg.eval_scenarios:  # a fixed map keeps its start, goal and walkers, and its layout
+        test_map = F.make_scenario(cfg, name)
+        assert test_map.observation == "local" and test_map.actions == 5
+        assert test_map.n_obstacles == load_scenario(name).n_obstacles
+
+
 def test_tiny_robust_training_learns(room, run):
     net = load_model(run / "model.pt")
     assert isinstance(net, DuelingQNet) == preset("robust").dueling
@@ -93,7 +107,7 @@ def test_tiny_robust_training_learns(room, run):
 
 
 def test_tiny_robust_training_is_reproducible(room, run, tmp_path):
-    train(replace(tiny(room), max_env_steps=1200), tmp_path, progress=False)
+    train(replace(tiny(room), max_env_steps=600), tmp_path, progress=False)
     longer = (run / "log.csv").read_text().splitlines()
     shorter = (tmp_path / "log.csv").read_text().splitlines()
     assert len(shorter) > 20 and longer[: len(shorter) - 1] == shorter[:-1]
