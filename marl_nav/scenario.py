@@ -746,7 +746,9 @@ def _check_start_goal(s: Scenario, src: str) -> None:
             f"{src}: field 'generator.random_start_goal': must be true/false, got {g.random_start_goal!r}"
         )
     d, most = g.min_start_goal_distance, s.width + s.height - 2
-    if not _is_int(d) or (g.random_start_goal or d != Generator.min_start_goal_distance) and not 1 <= d <= most:
+    # the default (14) may exceed a small map's span: it is checked once it is used or set
+    checked = g.random_start_goal or d != Generator.min_start_goal_distance
+    if not _is_int(d) or (checked and not 1 <= d <= most):
         raise ScenarioError(
             f"{src}: field 'generator.min_start_goal_distance': must be an integer in 1..{most} (Manhattan cells), got {d!r}"
         )

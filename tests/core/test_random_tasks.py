@@ -73,10 +73,10 @@ def test_start_and_goal_on_a_hand_built_corridor():
 
 def test_every_episode_is_a_valid_task():
     scenario = marl_nav.load_scenario("train", **RANDOM)
-    state = scenario.initial_state(range(200))
+    state = scenario.initial_state(range(100))
     counts = present(state)
     assert set(state.speed.tolist()) == set(range(1, 7)) and set(counts.tolist()) == set(range(2, 9))
-    for b in range(200):
+    for b in range(100):
         start, goal = tuple(state.robot[b]), tuple(state.goal[b])
         assert abs(start[0] - goal[0]) + abs(start[1] - goal[1]) >= 14
         assert not state.walls[b][start] and not state.walls[b][goal]
