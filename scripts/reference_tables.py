@@ -54,7 +54,7 @@ def columns(cell: dict | None) -> list[str]:
 
 
 def table(cells: dict, rows: list[tuple[str, int]], row_label: str, planners: tuple[str, ...]) -> str:
-    head = [row_label, "planner"]
+    head = ["speed" if row_label == "speed" else "map", "planner"]
     for a in ACTION_SETS:
         head += [f"success, {a} actions [95% CI]", f"coll. {a}", f"timeout {a}", f"steps {a}"]
     head.append("5 - 4 (points)")
@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> None:
         speeds = sorted({k for s, k, _, _ in cells if s == args.scenario})
         rows = [(args.scenario, k) for k in speeds]
     else:
-        rows = [(s, 1) for s in dict.fromkeys(s for s, k, _, _ in cells if k == 1)]
+        rows = [(s, 1) for s in sorted({s for s, k, _, _ in cells if k == 1})]
     print((compact if args.compact else table)(cells, rows, args.rows, planners))
 
 
