@@ -11,6 +11,8 @@ def _dqn(**kwargs):
     return DQNPlanner(**kwargs)
 
 PLANNERS["dqn"] = _dqn
+
+
 ```
 """
 
@@ -53,6 +55,15 @@ def _robust(checkpoint: str | None = None) -> Planner:
 
 
 PLANNERS["robust"] = _robust
+
+
+def _ppo(checkpoint: str | None = None) -> Planner:
+    from marl_nav.policies.ppo import PPOPlanner  # torch only when asked for
+
+    return PPOPlanner(checkpoint)
+
+
+PLANNERS["ppo"] = _ppo
 
 # Learned planners and their shipped run folders (policies/checkpoints/<folder>): `reproduce`
 # evaluates every one whose folder is shipped. A learned planner that reads another observation

@@ -14,6 +14,8 @@ Presets:
 - `robust` (ours): the same learner with a dueling head and more envs, over the local map with
   the goal field and the speed (`observation = "local"`), the wait action, on randomized tasks;
   bounded by env steps (`max_env_steps`) rather than episodes (docs/training.md).
+- `ppo` (ours): TorchRL's ClipPPOLoss with GAE (`marl_nav.rl.train_ppo`), an actor-critic over
+  the local window with the goal field, 5 actions (wait), many envs, a budget in env steps.
 """
 
 from __future__ import annotations
@@ -32,6 +34,8 @@ EPS_SCHEDULES = ("episode", "linear")
 TARGETS = ("none", "hard", "soft")
 LOOPS = ("lean", "collector")
 LOGGERS = ("csv", "tensorboard", "wandb", "none")
+ALGORITHMS = ("dqn", "ppo")
+NETWORKS = ("mlp", "cnn")
 
 
 def _param(default: Any, help: str) -> Any:
@@ -77,7 +81,10 @@ class TrainConfig(JsonConfig):
     """Hyper-parameters of one DQN training run (defaults: the paper protocol)."""
 
     preset: str = _param(
-        "paper", "named set of defaults: 'paper' (as written in the paper), 'improved' or 'robust' (ours)"
+        "paper", "named set of defaults: 'paper' (as written in the paper), 'improved', 'robust' or 'ppo' (ours)"
+    )
+    algorithm: str = _param(
+        "dqn", "'dqn' (the paper's, the DQN loops) or 'ppo' (ClipPPOLoss with GAE, marl_nav.rl.train_ppo)"
     )
     scenario: str = _param("train", "scenario to train on: a shipped name (train, A-D) or a TOML path")
     scenario_overrides: dict[str, Any] = field(
@@ -142,13 +149,27 @@ class TrainConfig(JsonConfig):
     priority_alpha: float = _param(0.6, "with --prioritized: priority exponent alpha")
     priority_beta: float = _param(0.4, "with --prioritized: importance-sampling exponent beta")
     num_envs: int = _param(1, "parallel envs in the native batched env (paper 1)")
+    network: str = _param(
+        "mlp",
+        "PPO: the actor's and critic's torso, 'mlp' over the flat observation or 'cnn' over the local window"
+        " (then an MLP with the features)",
+    )
+    cnn_channels: tuple[int, ...] = _param((16, 32), "PPO with --network cnn: channels of the 3x3 conv layers")
+    rollout_steps: int = _param(128, "PPO: steps of every env per collected batch (a batch is num_envs x this)")
+    epochs: int = _param(4, "PPO: passes over each batch")
+    minibatch_size: int = _param(512, "PPO: env steps per gradient step")
+    gae_lambda: float = _param(0.95, "PPO: GAE lambda")
+    clip_epsilon: float = _param(0.2, "PPO: ratio clipping")
+    entropy_coeff: float = _param(0.01, "PPO: entropy bonus weight")
+    critic_coeff: float = _param(0.5, "PPO: critic loss weight")
+    max_grad_norm: float = _param(0.5, "PPO: gradient norm clipping")
     checkpoint_every: int = _param(500, "write a checkpoint every this many episodes (and at the end)")
     eval_episodes: int = _param(100, "greedy evaluation episodes per test map at the end (0: skip)")
     eval_scenarios: tuple[str, ...] = _param(("A", "B", "C", "D"), "test maps of the final greedy evaluation")
     select_every: int = _param(
         100,
-        "every this many episodes (and at the last) play the greedy network on held-out training episodes;"
-        " the best snapshot is kept as best_model.pt (0: off; training itself is unchanged)",
+        "every this many episodes (PPO: collector batches) and at the last, play the greedy network on held-out"
+        " training episodes; the best snapshot is kept as best_model.pt (0: off; training itself is unchanged)",
     )
     select_episodes: int = _param(200, "validation episodes per selection evaluation (seeds 2,000,000 + i)")
     threads: int = _param(1, "torch CPU threads (1: reproducible and fastest for this small MLP)")
@@ -171,6 +192,17 @@ class TrainConfig(JsonConfig):
     def __post_init__(self):
         checks = {
             "preset": (self.preset in PRESETS, ", ".join(PRESETS)),
+            "algorithm": (self.algorithm in ALGORITHMS, ", ".join(ALGORITHMS)),
+            "network": (self.network in NETWORKS, ", ".join(NETWORKS)),
+            "cnn_channels": (len(self.cnn_channels) >= 1 and min(self.cnn_channels) >= 1, "one or more sizes >= 1"),
+            "rollout_steps": (self.rollout_steps >= 1, ">= 1"),
+            "epochs": (self.epochs >= 1, ">= 1"),
+            "minibatch_size": (self.minibatch_size >= 1, ">= 1"),
+            "gae_lambda": (0 <= self.gae_lambda <= 1, "0..1"),
+            "clip_epsilon": (self.clip_epsilon > 0, "> 0"),
+            "entropy_coeff": (self.entropy_coeff >= 0, ">= 0"),
+            "critic_coeff": (self.critic_coeff > 0, "> 0"),
+            "max_grad_norm": (self.max_grad_norm > 0, "> 0"),
             "loss": (self.loss in LOSSES, ", ".join(LOSSES)),
             "target": (self.target in TARGETS, ", ".join(TARGETS)),
             "actions": (self.actions in ACTION_SETS, ", ".join(map(str, ACTION_SETS))),
@@ -210,6 +242,16 @@ class TrainConfig(JsonConfig):
             "loop": (self.loop in LOOPS, ", ".join(LOOPS)),
             "logger": (self.logger in LOGGERS, ", ".join(LOGGERS)),
         }
+        if self.algorithm == "ppo":  # PPO's own requirements: its loop, a budget, the local window for a CNN
+            checks |= {
+                "loop": (self.loop == "collector", "collector (PPO runs on TorchRL's Collector)"),
+                "max_env_steps": (self.max_env_steps >= 1, ">= 1 (the PPO budget in env steps)"),
+                "network": (self.network == "mlp" or self.observation == "local", "cnn needs --observation local"),
+                "minibatch_size": (
+                    self.minibatch_size <= self.batch_frames,
+                    f"1..num_envs x rollout_steps ({self.batch_frames})",
+                ),
+            }
         self.refuse_invalid(checks)
         own = {f.name for f in fields(self)}
         for key in self.scenario_overrides:
@@ -238,6 +280,11 @@ class TrainConfig(JsonConfig):
                     f"config field 'loop' = 'lean' runs the paper's algorithm; {', '.join(beyond)} need"
                     " --loop collector"
                 )
+
+    @property
+    def batch_frames(self) -> int:
+        """PPO: env steps per collected batch."""
+        return self.num_envs * self.rollout_steps
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "<dict>") -> TrainConfig:
@@ -298,6 +345,27 @@ PRESETS: dict[str, dict[str, Any]] = {
         # randomized tasks: start and goal, 2-10 walkers, speed 1x-6x drawn per episode
         "scenario_overrides": {"speed": [1, 6], "n_obstacles": [2, 10], "random_start_goal": True},
     },
+    # ours, beyond the paper: docs/training.md, "--preset ppo"
+    "ppo": {
+        "algorithm": "ppo",
+        "loop": "collector",
+        "observation": "local",
+        "observe_goal_field": True,
+        "observe_speed": True,
+        "actions": 5,
+        "num_envs": 128,
+        "rollout_steps": 32,
+        "epochs": 4,
+        "minibatch_size": 1024,
+        "hidden": (128, 128),
+        "lr": 3e-4,
+        "gamma": 0.99,
+        "max_env_steps": 1_000_000,
+        "episodes": 10_000_000,
+        "select_every": 20,
+        # the randomized task: start and goal, 2-8 walkers and their speed 1x-6x drawn per episode
+        "scenario_overrides": {"speed": [1, 6], "n_obstacles": [2, 8], "random_start_goal": True},
+    },
 }
 
 
@@ -333,6 +401,8 @@ def add_config_arguments(
             "loop": LOOPS,
             "logger": LOGGERS,
             "observation": OBSERVATIONS,
+            "algorithm": ALGORITHMS,
+            "network": NETWORKS,
         }
     for f in fields(cls):
         default = f.default if f.default is not MISSING else f.default_factory()

@@ -428,8 +428,9 @@ def make_obstacle_critic(cfg, env):
     return ValueOperator(net, in_keys=[OBSTACLE_OBS], out_keys=[OBSTACLE_VALUE])
 
 
-def make_ppo_loss(cfg, actor, critic):
-    """TorchRL's `ClipPPOLoss` on the obstacle group's nested keys, with GAE advantages."""
+def make_ppo_loss(cfg, actor, critic, group: str = OBSTACLE):
+    """TorchRL's `ClipPPOLoss` on a group's nested keys ("obstacle": K agents; "robot": one), with GAE
+    advantages, each agent's standardized on their own."""
     from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
     loss = ClipPPOLoss(
@@ -439,25 +440,89 @@ def make_ppo_loss(cfg, actor, critic):
         entropy_coeff=cfg.entropy_coeff,
         critic_coeff=cfg.critic_coeff,
         normalize_advantage=True,
-        normalize_advantage_exclude_dims=(-2,),  # each obstacle's advantages standardized on their own
+        normalize_advantage_exclude_dims=(-2,),  # the agent dim
     )
     loss.set_keys(
-        reward=(OBSTACLE, "reward"),
-        action=OBSTACLE_ACTION,
-        sample_log_prob=OBSTACLE_LOG_PROB,
-        value=OBSTACLE_VALUE,
-        done=(OBSTACLE, "done"),
-        terminated=(OBSTACLE, "terminated"),
-        advantage=(OBSTACLE, "advantage"),
-        value_target=(OBSTACLE, "value_target"),
+        reward=(group, "reward"),
+        action=(group, "action"),
+        sample_log_prob=(group, "action_log_prob"),
+        value=(group, "state_value"),
+        done=(group, "done"),
+        terminated=(group, "terminated"),
+        advantage=(group, "advantage"),
+        value_target=(group, "value_target"),
     )
     loss.make_value_estimator(ValueEstimators.GAE, gamma=cfg.gamma, lmbda=cfg.gae_lambda)
     return loss
 
 
+PPO_LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")  # what a PPO step minimizes, summed
+PPO_LOGGED_TERMS = (*PPO_LOSS_TERMS, "entropy", "kl_approx", "clip_fraction")
+
+
+def ppo_update(cfg, loss_fn, optimizer, data) -> tuple[dict[str, float], int]:
+    """PPO on one collected batch [n_envs, T]: GAE advantages over each env's T steps (per agent,
+    with the critic as it is before the batch), then `cfg.epochs` passes of shuffled minibatches of
+    `cfg.minibatch_size` env steps: the summed ClipPPOLoss terms, backward, gradient-norm clipping
+    at `cfg.max_grad_norm`, an Adam step. Returns the batch means of `PPO_LOGGED_TERMS` and the
+    number of gradient steps."""
+    with torch.no_grad():
+        loss_fn.value_estimator(
+            data, params=loss_fn.critic_network_params, target_params=loss_fn.target_critic_network_params
+        )
+    flat = data.reshape(-1)
+    stats = []
+    for _ in range(cfg.epochs):
+        for index in torch.randperm(len(flat)).split(cfg.minibatch_size):
+            terms = loss_fn(flat[index])
+            total = sum(terms[key] for key in PPO_LOSS_TERMS)
+            optimizer.zero_grad(set_to_none=True)
+            total.backward()
+            torch.nn.utils.clip_grad_norm_(loss_fn.parameters(), cfg.max_grad_norm)
+            optimizer.step()
+            stats.append(terms.select(*PPO_LOGGED_TERMS).detach())
+    means = {key: float(torch.stack([s[key] for s in stats]).mean()) for key in PPO_LOGGED_TERMS}
+    return means, len(stats)
+
+
+# ---------------------------------------------------------------------------------------------
+# The robot's PPO (`marl_nav.rl.train_ppo`): actor and critic over ("robot", "window" | "features")
+
+WINDOW, FEATURES, LOGITS = (ROBOT, "window"), (ROBOT, "features"), (ROBOT, "logits")
+LOG_PROB, STATE_VALUE = (ROBOT, "action_log_prob"), (ROBOT, "state_value")
+
+
+def make_robot_actor_critic(cfg: TrainConfig, env):
+    """The robot's stochastic actor (a `ProbabilisticActor` drawing ("robot", "action") from the
+    categorical of `PolicyNet` logits, writing its log-probability) and its critic (a
+    `ValueOperator` writing ("robot", "state_value")): two networks of the same shape, over the
+    local window and features of NavEnv."""
+    from tensordict.nn import TensorDictModule
+    from torchrl.modules import ProbabilisticActor, ValueOperator
+
+    from marl_nav.policies.ppo import PolicyNet, observation_layout
+
+    layout = observation_layout(env.params)
+    n_actions = env.full_action_spec[ACTION].space.n
+    net = PolicyNet(layout, n_actions, cfg.hidden, cfg.network, cfg.cnn_channels)
+    actor = ProbabilisticActor(
+        TensorDictModule(net, in_keys=[WINDOW, FEATURES], out_keys=[LOGITS]),
+        in_keys={"logits": LOGITS},
+        out_keys=[ACTION],
+        spec=env.full_action_spec[ACTION],
+        distribution_class=torch.distributions.Categorical,
+        return_log_prob=True,
+        log_prob_key=LOG_PROB,
+    )
+    value = PolicyNet(layout, 1, cfg.hidden, cfg.network, cfg.cnn_channels)
+    critic = ValueOperator(value, in_keys=[WINDOW, FEATURES], out_keys=[STATE_VALUE])
+    return actor, critic
+
+
 def make_rollout_collector(env, policy, cfg, total_frames: int | None = None) -> Collector:
     """Collects `cfg.batch_frames` env steps per batch ([num_envs, rollout_steps]), `total_frames`
-    (default `cfg.frames`) in all, rounded up to whole batches."""
+    (default `cfg.frames`) in all, rounded up to whole batches. No trajectory ids: nothing reads
+    them, and tracking them is a fifth of the collection's cost."""
     batches = -(-(total_frames or cfg.frames) // cfg.batch_frames)
     return Collector(
         env,
@@ -465,6 +530,7 @@ def make_rollout_collector(env, policy, cfg, total_frames: int | None = None) ->
         frames_per_batch=cfg.batch_frames,
         total_frames=batches * cfg.batch_frames,
         auto_register_policy_transforms=False,
+        track_traj_ids=False,
     )
 
 

@@ -35,10 +35,11 @@ SELECTION_LOG = "selection.csv"
 COLUMNS = ["episode", "env_steps", "val_success", "val_mean_steps", "best"]
 
 
-def greedy_summary(q_net: torch.nn.Module, scenario: Scenario, seeds: np.ndarray) -> dict:
+def greedy_summary(q_net: torch.nn.Module, scenario: Scenario, seeds: np.ndarray, planner=None) -> dict:
     """The greedy network on `seeds` of `scenario` (batched): episodes, successes, success_rate and
-    mean_steps, the mean length of the successful episodes (None without one: strict JSON)."""
-    episodes = run_batched_episodes(scenario, DQNPlanner.from_network(q_net), seeds, clearance=False)
+    mean_steps, the mean length of the successful episodes (None without one: strict JSON).
+    `planner` makes the planner of a network (default `DQNPlanner.from_network`)."""
+    episodes = run_batched_episodes(scenario, (planner or DQNPlanner.from_network)(q_net), seeds, clearance=False)
     success = episodes.outcome == core.Outcome.SUCCESS
     return {
         "episodes": int(len(success)),
@@ -49,10 +50,23 @@ def greedy_summary(q_net: torch.nn.Module, scenario: Scenario, seeds: np.ndarray
 
 
 class Selection:
-    """Periodic validation of the greedy Q-network; keeps the best snapshot in `best_model.pt`."""
+    """Periodic validation of the greedy Q-network; keeps the best snapshot in `best_model.pt`.
 
-    def __init__(self, out: Path, scenario: Scenario, every: int, episodes: int, state: dict | None = None):
+    `planner` and `payload` (a network -> its planner, its model file's dict) default to the DQN's;
+    the PPO loop passes the actor's."""
+
+    def __init__(
+        self,
+        out: Path,
+        scenario: Scenario,
+        every: int,
+        episodes: int,
+        state: dict | None = None,
+        planner=None,
+        payload=model_payload,
+    ):
         self.out, self.scenario, self.every = Path(out), scenario, every
+        self.planner, self.payload = planner, payload
         self.seeds = validation_seeds(episodes) if every else None
         self.rows: list[dict] = []
         self.best_success, self.best_episode, self.best_payload = -1.0, -1, None
@@ -73,13 +87,13 @@ class Selection:
         """Validate the current weights; write best_model.pt if they beat every earlier snapshot."""
         was_training = q_net.training
         q_net.eval()
-        result = greedy_summary(q_net, self.scenario, self.seeds)
+        result = greedy_summary(q_net, self.scenario, self.seeds, self.planner)
         success, mean_steps = result["success_rate"], result["mean_steps"]
         q_net.train(was_training)
         best = success > self.best_success
         if best:
             self.best_success, self.best_episode = success, episode
-            self.best_payload = dict(model_payload(q_net), episode=episode, val_success=success)
+            self.best_payload = dict(self.payload(q_net), episode=episode, val_success=success)
             self._write_best()
         row = {
             "episode": episode,
@@ -122,9 +136,9 @@ class Selection:
         }
 
 
-def evaluate_greedy(q_net: torch.nn.Module, cfg: TrainConfig) -> dict:
+def evaluate_greedy(q_net: torch.nn.Module, cfg: TrainConfig, planner=None) -> dict:
     """Greedy success rate and mean steps of successful episodes on each test map (batched)."""
     from marl_nav.rl.factories import make_scenario
 
     seeds = eval_seeds(cfg.eval_episodes)
-    return {name: greedy_summary(q_net, make_scenario(cfg, name), seeds) for name in cfg.eval_scenarios}
+    return {name: greedy_summary(q_net, make_scenario(cfg, name), seeds, planner) for name in cfg.eval_scenarios}

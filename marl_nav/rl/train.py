@@ -50,6 +50,10 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     Returns a summary: episodes, env steps, wall-clock seconds, last-100 success rate, evaluation.
     """
     out = Path(out)
+    if cfg.algorithm == "ppo":  # ClipPPOLoss with GAE, its own flat loop (marl_nav.rl.train_ppo)
+        from marl_nav.rl.train_ppo import train_ppo
+
+        return train_ppo(cfg, out, resume=resume, progress=progress)
     if cfg.loop == "lean":  # the paper protocol's lean loop, one lane (marl_nav.rl.paper_loop)
         from marl_nav.rl import paper_loop
 

@@ -48,8 +48,7 @@ BATCH_COLUMNS = [
     "batch", "env_steps", "episodes", "success", "dynamic_collision", "reward",
     "loss_objective", "loss_critic", "loss_entropy", "entropy", "kl_approx", "clip_fraction",
 ]  # fmt: skip
-LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
-LOGGED_TERMS = (*LOSS_TERMS, "entropy", "kl_approx", "clip_fraction")
+LOGGED_TERMS = F.PPO_LOGGED_TERMS
 # Fields a resumed run may change; any other difference makes the checkpoint a mismatch.
 RESUMABLE_CHANGES = {"frames", "checkpoint_every", "eval_episodes", "threads"}
 
@@ -128,24 +127,8 @@ def train_obstacles(cfg: ObstacleConfig, out: str | Path, resume: bool = False, 
         # data: [n_envs, rollout_steps]; the obstacle group's entries [n_envs, T, K, ...]
         counters["env_steps"] += data.numel()
 
-        # --- advantages: GAE over each env's T steps, per obstacle ----------------------------
-        with torch.no_grad():
-            loss_fn.value_estimator(
-                data, params=loss_fn.critic_network_params, target_params=loss_fn.target_critic_network_params
-            )
-        flat = data.reshape(-1)
-
-        # --- PPO: epochs of shuffled minibatches ---------------------------------------------
-        stats = []
-        for _ in range(cfg.epochs):
-            for index in torch.randperm(len(flat)).split(cfg.minibatch_size):
-                terms = loss_fn(flat[index])
-                total = sum(terms[key] for key in LOSS_TERMS)
-                optimizer.zero_grad(set_to_none=True)
-                total.backward()
-                torch.nn.utils.clip_grad_norm_(loss_fn.parameters(), cfg.max_grad_norm)
-                optimizer.step()
-                stats.append(terms.select(*LOGGED_TERMS).detach())
+        # --- PPO: GAE advantages per obstacle, then epochs of shuffled minibatches -------------
+        mean, _ = F.ppo_update(cfg, loss_fn, optimizer, data)
         collector.update_policy_weights_()
         counters["batch"] += 1
 
@@ -176,7 +159,6 @@ def train_obstacles(cfg: ObstacleConfig, out: str | Path, resume: bool = False, 
                 counters["env_episodes"][i] += 1
                 ep_return[i], ep_steps[i] = 0.0, 0
         recent = (recent + [row["success"] for row in ended])[-200:]
-        mean = {key: float(torch.stack([s[key] for s in stats]).mean()) for key in LOGGED_TERMS}
         batches_log.add(
             batch=counters["batch"],
             env_steps=counters["env_steps"],

@@ -1,0 +1,189 @@
+"""The `ppo` robot planner: the greedy (argmax) action of a PPO actor trained by `marl-nav train --preset ppo`.
+
+Senses only the robot's local observation (docs/env-spec.md section 10: the egocentric window of
+static cells, walkers now and one step earlier and, with `observe_goal_field`, the static
+distance to the goal, then the goal offset, position and speed); `state` is ignored. By default
+it loads the shipped run `policies/checkpoints/ppo/` (made by the command in docs/training.md,
+"--preset ppo"); given a run directory it loads the selected snapshot `best_model.pt`, else the
+final `model.pt`.
+
+The network file records the observation layout it was trained on (observation, window radius,
+channel and feature names, action count); the evaluation harness gives the planner's episodes
+those settings (`scenario_overrides`), and a scenario that observes otherwise is refused in one
+line naming the checkpoint and both layouts (`marl_nav.policies.robust.LearnedLayout`).
+
+```python
+from marl_nav.policies.ppo import PPOPlanner
+
+planner = PPOPlanner()                 # the shipped run
+planner = PPOPlanner("runs/ppo-s0")    # a run directory: its best_model.pt, else model.pt
+actions = planner.act_batch(observations)  # (B, D) flat local observations -> (B,) int64
+```
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from marl_nav.policies.planner import Planner
+from marl_nav.policies.robust import LearnedLayout
+from marl_nav.threads import single_threaded_torch
+
+CHECKPOINT_DIR = Path(str(resources.files("marl_nav.policies") / "checkpoints"))  # package data
+DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "ppo"
+PPO_FORMAT, PPO_VERSION = "marl-nav/ppo-model", 1
+
+
+def observation_layout(params) -> dict:
+    """What a network reads, from a scenario's `Params`: the settings `PPOPlanner` checks a scenario against."""
+    from marl_nav import core
+
+    return {
+        "observation": params.observation,
+        "window_radius": int(params.window_radius),
+        "channels": list(core.local_channels(params)),
+        "features": list(core.local_features(params)),
+        "actions": int(params.actions),
+    }
+
+
+class PolicyNet(nn.Module):
+    """Logits (or a value) from the local window and features.
+
+    `network="mlp"`: an MLP over the flat observation (the window flattened channel-major, then the
+    features: the order of the env's flat observation). `network="cnn"`: 3x3 convolutions (padding
+    1, ReLU) over the window, flattened and joined with the features, then the MLP. Leading dims
+    are free: window (..., C, S, S), features (..., F) -> (..., out).
+    """
+
+    def __init__(self, layout: dict, out: int, hidden=(256, 256), network: str = "mlp", cnn_channels=(16, 32)):
+        super().__init__()
+        self.layout, self.network = dict(layout), network
+        self.hidden, self.cnn_channels, self.out = tuple(hidden), tuple(cnn_channels), out
+        c, side, f = len(layout["channels"]), 2 * layout["window_radius"] + 1, len(layout["features"])
+        self.side = side
+        if network == "cnn":
+            layers, width = [], c
+            for ch in cnn_channels:
+                layers += [nn.Conv2d(width, ch, 3, padding=1), nn.ReLU()]
+                width = ch
+            self.conv = nn.Sequential(*layers, nn.Flatten())
+            torso = width * side * side + f
+        else:
+            self.conv = None
+            torso = c * side * side + f
+        sizes, mlp = [torso, *hidden], []
+        for a, b in zip(sizes[:-1], sizes[1:], strict=True):
+            mlp += [nn.Linear(a, b), nn.Tanh()]
+        self.mlp = nn.Sequential(*mlp, nn.Linear(sizes[-1], out))
+
+    @property
+    def obs_dim(self) -> int:
+        """Length of the flat observation the network reads."""
+        return len(self.layout["channels"]) * self.side**2 + len(self.layout["features"])
+
+    def forward(self, window: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
+        lead = features.shape[:-1]
+        if self.conv is None:
+            x = torch.cat([window.reshape(*lead, -1), features], -1)
+        else:
+            x = self.conv(window.reshape(-1, *window.shape[-3:])).reshape(*lead, -1)
+            x = torch.cat([x, features], -1)
+        return self.mlp(x)
+
+    def forward_flat(self, obs: torch.Tensor) -> torch.Tensor:
+        """The same from flat observations (..., D), split as `marl_nav.core.split_local` does."""
+        cells = len(self.layout["channels"]) * self.side**2
+        window = obs[..., :cells].reshape(*obs.shape[:-1], len(self.layout["channels"]), self.side, self.side)
+        return self(window, obs[..., cells:])
+
+
+def ppo_payload(actor: PolicyNet, **extra) -> dict:
+    """What `model.pt` / `best_model.pt` of a PPO run hold: the actor's architecture, layout and weights."""
+    return {
+        "format": PPO_FORMAT,
+        "version": PPO_VERSION,
+        "layout": dict(actor.layout),
+        "network": actor.network,
+        "hidden": list(actor.hidden),
+        "cnn_channels": list(actor.cnn_channels),
+        "n_actions": actor.out,
+        "state_dict": {k: v.detach().clone() for k, v in actor.state_dict().items()},
+        **extra,
+    }
+
+
+def load_actor(path: str | Path) -> PolicyNet:
+    """The actor (eval mode) saved in a PPO run's model file; one-line `CheckpointError`s naming `path`."""
+    from marl_nav.models import CheckpointError, torch_load
+
+    path = Path(path)
+    obj = torch_load(path, "PPO model file")
+    if obj.get("format") != PPO_FORMAT:
+        raise CheckpointError(f"{path}: not a {PPO_FORMAT} file (format {obj.get('format')!r})")
+    if obj.get("version") != PPO_VERSION:
+        raise CheckpointError(f"{path}: version {obj.get('version')!r} is not supported; allowed: {PPO_VERSION}")
+    net = PolicyNet(obj["layout"], obj["n_actions"], obj["hidden"], obj["network"], obj["cnn_channels"])
+    try:
+        net.load_state_dict(obj["state_dict"])
+    except RuntimeError as err:
+        raise CheckpointError(f"{path}: weights do not fit the recorded network: {str(err).splitlines()[0]}") from None
+    return net.eval()
+
+
+class PPOPlanner(LearnedLayout, Planner):
+    """Greedy policy argmax_a pi(a | s) of a PPO actor (ties: lowest action)."""
+
+    name = "ppo"
+
+    def __init__(self, checkpoint: str | Path | None = None):
+        from marl_nav.models import model_file
+
+        self.checkpoint = model_file(checkpoint if checkpoint is not None else DEFAULT_CHECKPOINT)
+        self.net = load_actor(self.checkpoint)
+
+    @classmethod
+    def from_network(cls, net: PolicyNet) -> PPOPlanner:
+        """A planner around an in-memory actor (e.g. during training)."""
+        planner = cls.__new__(cls)
+        planner.checkpoint, planner.net = None, net
+        return planner
+
+    @property
+    def layout(self) -> dict:
+        """The scenario fields the actor was trained with (observation layout and action set), as
+        `marl_nav.policies.robust.trained_layout` gives them: the harness applies them to this
+        planner's episodes (`scenario_overrides`), `reset` refuses a scenario with others."""
+        layout = self.net.layout
+        return {
+            "observation": layout["observation"],
+            "actions": layout["actions"],
+            "sensing_radius": layout["window_radius"],
+            "observe_speed": "speed" in layout["features"],
+            "observe_goal_field": "goal_field" in layout["channels"],
+        }
+
+    def reset(self, scenario, state, seed: int) -> None:
+        self.check_layout(scenario)
+
+    def act_batch(self, observations: np.ndarray) -> np.ndarray:
+        """(B, D) flat local observations -> (B,) greedy actions, int64."""
+        obs = np.asarray(observations, dtype=np.float32)
+        width = obs.shape[-1] if obs.ndim else 0
+        if width != self.net.obs_dim:
+            raise ValueError(
+                f"ppo planner {self.checkpoint or '<in memory>'}: the network reads {self.net.obs_dim} observation"
+                f" values, the scenario gives {width}; load the scenario with the planner's scenario_overrides"
+                f" ({self.scenario_overrides})"
+            )
+        with torch.no_grad(), single_threaded_torch():
+            logits = self.net.forward_flat(torch.from_numpy(obs.reshape(-1, width)))
+        return logits.argmax(-1).numpy().astype(np.int64)
+
+    def act(self, observation: np.ndarray, state=None) -> int:
+        return int(self.act_batch(observation)[0])

@@ -1,0 +1,120 @@
+"""The robot's PPO: a tiny-budget run that learns, the `ppo` planner's loading and refusals, the CNN's specs."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+from tensordict.nn import TensorDictSequential
+from torchrl.envs.utils import check_env_specs
+
+from marl_nav.core import Outcome
+from marl_nav.evaluation import eval_seeds, run_episodes
+from marl_nav.models import CheckpointError
+from marl_nav.policies.planner import RandomPlanner
+from marl_nav.policies.ppo import PPOPlanner
+from marl_nav.policies.registry import make_planner
+from marl_nav.rl import factories as F
+from marl_nav.rl.config import preset
+from marl_nav.rl.modules import obstacle_module
+from marl_nav.rl.train import train
+
+
+def tiny(room, **changes):
+    cfg = preset(
+        "ppo", scenario=room, max_steps=12, num_envs=16, rollout_steps=32, minibatch_size=256,
+        max_env_steps=16 * 32 * 12, hidden=(32, 32), lr=1e-3, eval_episodes=200, eval_scenarios=(room,),
+        select_every=4, select_episodes=50, logger="none", scenario_overrides={},
+    )  # fmt: skip
+    return replace(cfg, **changes)
+
+
+@pytest.fixture(scope="module")
+def run(room, tmp_path_factory):
+    out = tmp_path_factory.mktemp("ppo")
+    return out, train(tiny(room), out, progress=False)
+
+
+def test_tiny_ppo_learns_far_above_random(room, run):
+    out, summary = run
+    scenario = F.make_scenario(tiny(room), room)
+    seeds = eval_seeds(200)
+    random = np.mean(run_episodes(scenario, RandomPlanner(), seeds).outcome == Outcome.SUCCESS)
+    learned = summary["evaluation"][room]["success_rate"]
+    assert random < 0.25 and learned > random + 0.5, (random, learned)
+    for name in ("config.json", "log.csv", "batches.csv", "model.pt", "best_model.pt", "selection.csv"):
+        assert (out / name).is_file(), name
+    assert json.loads((out / "summary.json").read_text())["env_steps"] == 16 * 32 * 12
+
+
+def test_same_seed_same_log(room, run, tmp_path):
+    out, _ = run
+    train(replace(tiny(room), max_env_steps=16 * 32 * 2, select_every=0, eval_episodes=0), tmp_path / "a", False)
+    first = (tmp_path / "a" / "log.csv").read_text()
+    assert first and first.splitlines()[1:] == (out / "log.csv").read_text().splitlines()[1 : len(first.splitlines())]
+
+
+def test_planner_loads_the_run_and_plays_as_in_training(room, run):
+    out, summary = run
+    planner = make_planner("ppo", checkpoint=str(out / "model.pt"))
+    scenario = F.make_scenario(tiny(room), room)
+    success = np.mean(run_episodes(scenario, planner, eval_seeds(200)).outcome == Outcome.SUCCESS)
+    assert success == summary["evaluation"][room]["success_rate"]
+    assert planner.scenario_overrides == {
+        "observation": "local", "actions": 5, "sensing_radius": 3, "observe_speed": True, "observe_goal_field": True,
+    }  # fmt: skip
+
+
+def test_planner_refuses_another_observation_layout_in_one_line(room, run):
+    out, _ = run
+    planner = PPOPlanner(out)
+    base = F.make_scenario(tiny(room), room)
+    state = base.initial_state([0])
+    for change, given in [
+        ({"observe_goal_field": False}, "local (R 3, speed), 5 actions"),
+        ({"observe_speed": False}, "local (R 3, goal field), 5 actions"),
+        ({"sensing_radius": 2}, "local (R 2, goal field, speed), 5 actions"),
+        ({"actions": 4}, "local (R 3, goal field, speed), 4 actions"),
+        ({"observation": "paper", "observe_speed": False, "observe_goal_field": False}, "paper, 5 actions"),
+    ]:
+        with pytest.raises(ValueError, match="ppo planner") as err:
+            planner.reset(base.with_overrides(**change), state, 0)
+        message = str(err.value)
+        assert "\n" not in message and message.endswith(
+            f"the scenario gives observation {given}; load the scenario with the planner's scenario_overrides"
+        ), message
+        assert "trained on observation local (R 3, goal field, speed), 5 actions" in message
+    with pytest.raises(ValueError, match="reads 201 observation values, the scenario gives 8"):
+        planner.act_batch(np.zeros((2, 8), np.float32))
+
+
+def test_planner_refuses_a_dqn_file(tmp_path):
+    from marl_nav.models import atomic_torch_save, model_payload, q_network
+
+    atomic_torch_save(model_payload(q_network(8, 4, (8,))), tmp_path / "model.pt")
+    with pytest.raises(CheckpointError, match="not a marl-nav/ppo-model file"):
+        PPOPlanner(tmp_path)
+
+
+def test_cnn_specs_and_rollout(room):
+    cfg = tiny(room, network="cnn", cnn_channels=(4, 8))
+    env = F.make_env(cfg, seed=0)
+    check_env_specs(env)
+    actor, critic = F.make_robot_actor_critic(cfg, env)
+    policy = TensorDictSequential(actor, critic, obstacle_module("random_walk", "obstacle"))
+    data = env.rollout(20, policy, break_when_any_done=False)
+    assert all(env.full_action_spec[F.ACTION].is_in(data[F.ACTION][:, t]) for t in range(20))
+    assert data[F.STATE_VALUE].shape == (16, 20, 1, 1) and data[F.LOG_PROB].shape == (16, 20, 1)
+    net = actor.module[0].module
+    flat = data["robot", "observation"][:, 0]
+    assert torch.equal(net.forward_flat(flat), net(data[F.WINDOW][:, 0], data[F.FEATURES][:, 0]))
+
+
+def test_config_refusals(room):
+    with pytest.raises(ValueError, match="'loop' = 'lean' is invalid"):
+        tiny(room, loop="lean")
+    with pytest.raises(ValueError, match="'network' = 'cnn' is invalid; allowed: cnn needs --observation local"):
+        tiny(room, network="cnn", observation="paper")
+    with pytest.raises(ValueError, match="'minibatch_size' = 1000 is invalid"):
+        tiny(room, minibatch_size=1000)
