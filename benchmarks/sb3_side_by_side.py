@@ -20,6 +20,7 @@ deterministically, through `SB3Planner`) or any registered planner name.
     python benchmarks/sb3_side_by_side.py train --algo ppo --seed 0 --out runs/sb3-ppo-s0
     python benchmarks/sb3_side_by_side.py train --algo dqn --seed 0 --out runs/sb3-dqn-s0
     python benchmarks/sb3_side_by_side.py evaluate ppo:policies/checkpoints/ppo sb3:runs/sb3-ppo-s0 --out runs/side.json
+    python benchmarks/sb3_side_by_side.py evaluate ppo:runs/ppo-s1 --cells maps --out runs/ppo-s1-maps.json
 """
 
 from __future__ import annotations
@@ -130,9 +131,13 @@ def evaluate(args) -> None:
     for text in args.planners:
         planner, kwargs, label = planner_spec(text)
         name = "ppo" if planner == "ppo" else label
-        specs = cell_specs(["A", "B", "C", "D"], [name], [1], {name: kwargs}, overrides=overrides)
-        specs += cell_specs(["B"], [name], range(2, 7), {name: kwargs}, overrides=overrides)
-        specs += suite_specs("unseen", [name], args.episodes, planner_kwargs={name: kwargs}, overrides=overrides)
+        specs = []
+        if "maps" in args.cells:
+            specs += cell_specs(["A", "B", "C", "D"], [name], [1], {name: kwargs}, overrides=overrides)
+        if "speeds" in args.cells:
+            specs += cell_specs(["B"], [name], range(2, 7), {name: kwargs}, overrides=overrides)
+        if "unseen" in args.cells:
+            specs += suite_specs("unseen", [name], args.episodes, planner_kwargs={name: kwargs}, overrides=overrides)
         specs = [CellSpec(s.scenario, planner, s.planner_kwargs, s.seed_base) for s in specs]
         for cell in run_cells(specs, args.episodes, workers=1, desc=label):
             success = cell.episodes.outcome == 1
@@ -160,6 +165,13 @@ def main() -> None:
     e = sub.add_parser("evaluate", help="success on the test seeds: A-D, B at 1x-6x, the unseen suite")
     e.add_argument("planners", nargs="+", help="ppo:RUN, sb3:RUN or a registered planner name")
     e.add_argument("--episodes", type=int, default=1000)
+    e.add_argument(
+        "--cells",
+        nargs="+",
+        choices=["maps", "speeds", "unseen"],
+        default=["maps", "speeds", "unseen"],
+        help="maps: A-D at 1x; speeds: B at 2x-6x; unseen: the unseen suite at 1x",
+    )
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--out", default="")
     e.set_defaults(func=evaluate)
