@@ -41,6 +41,12 @@ def add_parser(subparsers) -> None:
         default=None,
         help="local backend: worker processes (default: the machine's cores / the cells' threads)",
     )
+    p.add_argument(
+        "--no-lockstep",
+        action="store_true",
+        help="local backend: one process per cell (default: cells of the paper protocol that differ only in "
+        "their seed train together in lockstep, as marl-nav train --seeds does)",
+    )
     p.add_argument("--dry-run", action="store_true", help="check the file, list the cells and exit")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -59,6 +65,13 @@ def run(args) -> int:
             print(f"cell {cell.name}: " + ", ".join(f"{k}={v!r}" for k, v in cell.axes.items()))
         for ref in sweep.references:
             print(f"reference {ref.name}: planner {ref.planner}, serves {len(ref.cells)} cells")
+        if not (args.ray or args.no_lockstep):
+            from marl_nav.sweep.backends import cpu_slots, seed_groups
+
+            slots = args.workers or cpu_slots(max(c.config.threads for c in sweep.cells))
+            for group in seed_groups(sweep.cells, slots):
+                if len(group) > 1:
+                    print(f"seed group (one lockstep process): {', '.join(c.name for c in group)}")
         print(f"{len(sweep.cells)} trainings, {len(sweep.references)} references -> {out}")
         return 0
     backend = "ray" if args.ray else "local"
@@ -70,6 +83,7 @@ def run(args) -> int:
         workers=args.workers,
         progress=not args.quiet,
         command=command_line(args),
+        lockstep=not args.no_lockstep,
     )
     print(f"ran {len(result.ran)}, skipped {len(result.skipped)} finished, failed {len(result.failed)}")
     for name, message in result.failed.items():

@@ -33,7 +33,7 @@ def add_parser(subparsers) -> None:
         default=None,
         metavar="DIR",
         help="continue the run in DIR from its last checkpoint (its config.json; only --episodes, "
-        "--checkpoint-every, --eval-*, --threads may change)",
+        "--checkpoint-every, --eval-*, --threads, --logger, --figures may change)",
     )
     p.add_argument(
         "--seeds",

@@ -44,6 +44,7 @@ RESUMABLE_CHANGES = {
     "eval_scenarios",
     "threads",
     "logger",
+    "figures",
 }
 
 

@@ -182,6 +182,11 @@ class TrainConfig(JsonConfig):
         "csv",
         "TorchRL logger beside log.csv: 'csv', 'tensorboard' or 'wandb' (offline), in <run>/logs; 'none': off",
     )
+    figures: bool = _param(
+        True,
+        "write the run's Fig. 3 and Fig. 4 (PNG) at its end; --no-figures: skip them (seconds per run,"
+        " e.g. in a sweep of short runs, whose summary plots every run's curve)",
+    )
     compile: bool = _param(
         True,
         "torch.compile the gradient step (DQNLoss forward and Adam step): about half its CPU cost, after a"
@@ -367,6 +372,24 @@ PRESETS: dict[str, dict[str, Any]] = {
         "scenario_overrides": {"speed": [1, 6], "n_obstacles": [2, 8], "random_start_goal": True},
     },
 }
+
+
+def scenario_overrides(cfg: TrainConfig) -> dict:
+    """What a run changes in every scenario it plays (the training map and the test maps): the
+    config's episode length and world options (action set, collision reading, observation and
+    sensor noise), then its `scenario_overrides`."""
+    overrides = {
+        "max_steps": cfg.max_steps,
+        "actions": cfg.actions,
+        "collision": cfg.collision,
+        "observation": "diagonals" if cfg.diagonals else cfg.observation,
+        "sensing_radius": cfg.sensing_radius or None,
+        "observe_speed": cfg.observe_speed,
+        "observe_goal_field": cfg.observe_goal_field,
+        "lidar_noise": cfg.lidar_noise,
+        "map_noise": cfg.map_noise,
+    }
+    return overrides | cfg.scenario_overrides
 
 
 def preset(name: str, **overrides: Any) -> TrainConfig:

@@ -34,7 +34,7 @@ from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 from marl_nav import core
 from marl_nav.models import q_network
 from marl_nav.policies import obstacle_policy
-from marl_nav.rl.config import TrainConfig
+from marl_nav.rl.config import TrainConfig, scenario_overrides
 from marl_nav.rl.modules import StackedMLP, direct_writes, is_import_reference, obstacle_module
 from marl_nav.scenario import GENERATOR_OVERRIDES, Scenario, load_scenario
 
@@ -61,24 +61,6 @@ def robot_transitions(data):
     later = {key: nxt.get(key).squeeze(agent) for key in ("observation", "reward", "done", "terminated")}
     nested = new({ROBOT: new(later, batch_size=shape, device=device)}, batch_size=shape, device=device)
     return new({ROBOT: new(now, batch_size=shape, device=device), "next": nested}, batch_size=shape, device=device)
-
-
-def scenario_overrides(cfg: TrainConfig) -> dict:
-    """What a run changes in every scenario it plays (the training map and the test maps): the
-    config's episode length and world options (action set, collision reading, observation and
-    sensor noise), then its `scenario_overrides`."""
-    overrides = {
-        "max_steps": cfg.max_steps,
-        "actions": cfg.actions,
-        "collision": cfg.collision,
-        "observation": "diagonals" if cfg.diagonals else cfg.observation,
-        "sensing_radius": cfg.sensing_radius or None,
-        "observe_speed": cfg.observe_speed,
-        "observe_goal_field": cfg.observe_goal_field,
-        "lidar_noise": cfg.lidar_noise,
-        "map_noise": cfg.map_noise,
-    }
-    return overrides | cfg.scenario_overrides
 
 
 def make_scenario(cfg: TrainConfig, name: str | None = None) -> Scenario:

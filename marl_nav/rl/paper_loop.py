@@ -34,6 +34,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -83,11 +84,18 @@ def _done(cfg: TrainConfig, counters: dict) -> bool:
     return counters["episode"] >= cfg.episodes or bool(cfg.max_env_steps and counters["env_steps"] >= cfg.max_env_steps)
 
 
-def run(cfgs: list[TrainConfig], outs: list[Path], resume: bool = False, progress: bool = True, scenarios=None):
+def run(
+    cfgs: list[TrainConfig],
+    outs: list[Path],
+    resume: bool | Sequence[bool] = False,
+    progress: bool = True,
+    scenarios=None,
+):
     """Train the lanes `cfgs[i]` (equal but for the seed) into `outs[i]`, in lockstep; returns their summaries.
 
-    With `resume`, every lane continues from its own checkpoint.pt; lanes already finished are
-    skipped, and lanes checkpointed at different env steps (a kill between two lanes' writes)
+    With `resume`, every lane continues from its own checkpoint.pt (a list: lane i resumes if
+    `resume[i]`, else starts afresh); lanes already finished are skipped, and lanes checkpointed
+    at different env steps (a kill between two lanes' writes, or fresh lanes beside resumed ones)
     run as separate lockstep groups, one after the other. `scenarios` (tests) gives each lane its
     own training scenario; the default is every lane's `cfg.scenario`.
     """
@@ -97,7 +105,10 @@ def run(cfgs: list[TrainConfig], outs: list[Path], resume: bool = False, progres
         raise ValueError("lockstep lanes must share every config field but the seed")
     if scenarios is None:
         scenarios = [F.make_scenario(base)] * len(cfgs)
-    states = [ckpt.load_checkpoint(o / CHECKPOINT, c) if resume else None for c, o in zip(cfgs, outs, strict=True)]
+    resumes = [resume] * len(cfgs) if isinstance(resume, bool) else list(resume)
+    states = [
+        ckpt.load_checkpoint(o / CHECKPOINT, c) if r else None for c, o, r in zip(cfgs, outs, resumes, strict=True)
+    ]
     summaries: list[dict | None] = [None] * len(cfgs)
     groups: dict[int, list[int]] = {}
     for i, state in enumerate(states):
@@ -302,7 +313,8 @@ def _finish(lane: Lane, net: torch.nn.Module, wall: float, cpu: float) -> dict:
     from marl_nav.rl import plots
 
     cfg = lane.cfg
-    plots.training_figures(lane.log.rows, lane.out)
+    if cfg.figures:
+        plots.training_figures(lane.log.rows, lane.out)
     evaluation = evaluate_greedy(net, cfg) if cfg.eval_episodes else {}
     best_evaluation = {}
     if cfg.eval_episodes and lane.selection.best_payload is not None:

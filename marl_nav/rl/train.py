@@ -224,7 +224,8 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     from marl_nav.rl import plots
 
     log.flush()
-    plots.training_figures(log.rows, out)
+    if cfg.figures:
+        plots.training_figures(log.rows, out)
     evaluation = evaluate_greedy(q_net, cfg) if cfg.eval_episodes else {}
     best_evaluation = {}
     if cfg.eval_episodes and selection.best_payload is not None:

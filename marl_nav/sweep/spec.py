@@ -91,7 +91,7 @@ class ReferenceCell:
     name: str  # folder name under DIR/references/
     planner: str
     planner_args: dict
-    overrides: dict  # the scenario overrides of the runs it stands beside (`factories.scenario_overrides`)
+    overrides: dict  # the scenario overrides of the runs it stands beside (`marl_nav.rl.config.scenario_overrides`)
     cells: tuple[str, ...]  # the training cells it serves
 
 
@@ -367,7 +367,7 @@ def _check_scenarios(source: str, cells: list[TrainingCell], fixed: dict, evalua
     An error names the file's fields that shaped the failing scenario: its name, or the overrides
     when the scenario loads without them.
     """
-    from marl_nav.rl.factories import scenario_overrides
+    from marl_nav.rl.config import scenario_overrides
 
     seen = set()
     for cell in cells:
@@ -400,7 +400,7 @@ def _check_scenarios(source: str, cells: list[TrainingCell], fixed: dict, evalua
 
 def _references(cells: list[TrainingCell], evaluation: Evaluation | None) -> list[ReferenceCell]:
     """One reference cell per (registered planner, distinct scenario overrides of the cells)."""
-    from marl_nav.rl.factories import scenario_overrides
+    from marl_nav.rl.config import scenario_overrides
 
     if evaluation is None:
         return []

@@ -51,12 +51,13 @@ def _iqm_and_mean(scores: np.ndarray) -> np.ndarray:
     return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_mean(scores)])
 
 
-def interval_estimates(score_dict: dict[str, np.ndarray], reps: int = BOOTSTRAP_RESAMPLES) -> dict[str, dict]:
-    """IQM and mean of each (runs x tasks) score matrix with stratified-bootstrap 95 % intervals."""
+def interval_estimates(score_dict: dict[str, np.ndarray], reps: int | None = None) -> dict[str, dict]:
+    """IQM and mean of each (runs x tasks) score matrix with stratified-bootstrap 95 % intervals
+    (`reps` resamples; default `BOOTSTRAP_RESAMPLES`)."""
     from rliable import library
 
     with seeded_numpy():
-        points, intervals = library.get_interval_estimates(score_dict, _iqm_and_mean, reps=reps)
+        points, intervals = library.get_interval_estimates(score_dict, _iqm_and_mean, reps=reps or BOOTSTRAP_RESAMPLES)
     return {
         key: {
             metric: {
@@ -71,12 +72,13 @@ def interval_estimates(score_dict: dict[str, np.ndarray], reps: int = BOOTSTRAP_
     }
 
 
-def performance_profiles(score_dict: dict[str, np.ndarray], reps: int = BOOTSTRAP_RESAMPLES):
-    """Fraction of (run, task) scores above each tau of TAUS, with 95 % bands (rliable)."""
+def performance_profiles(score_dict: dict[str, np.ndarray], reps: int | None = None):
+    """Fraction of (run, task) scores above each tau of TAUS, with 95 % bands (rliable; `reps`
+    resamples, default `BOOTSTRAP_RESAMPLES`)."""
     from rliable import library
 
     with seeded_numpy():
-        return library.create_performance_profile(score_dict, TAUS, reps=reps)
+        return library.create_performance_profile(score_dict, TAUS, reps=reps or BOOTSTRAP_RESAMPLES)
 
 
 # ---------------------------------------------------------------------------------------------

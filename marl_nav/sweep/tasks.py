@@ -10,6 +10,10 @@ Folders under the sweep's output DIR:
 | `cells/<cell>/cell.json` | written last: the cell's identity (axes, config, evaluation) and its results |
 | `references/<name>/` | a registered planner's evaluation and its `reference.json` |
 
+A seed group (`SeedGroup`: cells that differ only in their seed) trains in one process, in
+lockstep (`marl_nav.rl.paper_loop`), each lane in its own cell's folder, then every cell is
+evaluated and recorded as a lone cell is.
+
 A cell is done when its record exists and names the same config and evaluation as the sweep file
 now does; anything else is run again, resuming from the run's `checkpoint.pt` when there is one,
 so a killed worker or sweep loses only what its cells did since their last checkpoint. Every file
@@ -138,27 +142,38 @@ def _start_attempt(folder: Path, start_episode: int) -> list[dict]:
     return attempts
 
 
-def run_training_cell(out: str, cell: TrainingCell, evaluation: Evaluation | None) -> dict:
-    """Train the cell (resuming from its checkpoint if it has one), evaluate it, write cell.json."""
-    from marl_nav.models import CHECKPOINT
-    from marl_nav.rl.factories import scenario_overrides
-    from marl_nav.rl.train import EpisodeLog, train
+@dataclass(frozen=True)
+class SeedGroup:
+    """Training cells that differ only in their seed, trained as one lockstep job of the lean loop
+    (`marl-nav train --preset paper --seeds ...`, `marl_nav.rl.paper_loop`): one process, one
+    lane per cell, each lane writing its own cell's run folder. A lane equals the cell's run on
+    its own, byte for byte, so grouping changes where cells run, not what they write."""
 
-    folder, identity = cell_folder(out, cell), cell_identity(cell, evaluation)
-    if (done := finished(folder, CELL_RECORD, identity)) is not None:
-        return done
-    folder.mkdir(parents=True, exist_ok=True)
-    resume = (folder / CHECKPOINT).is_file()
-    start = len(EpisodeLog.read(folder / "log.csv")) if resume and (folder / "log.csv").is_file() else 0
-    attempts = _start_attempt(folder, start)
-    summary = train(cell.config, folder, resume=resume, progress=False)
+    cells: tuple[TrainingCell, ...]
+
+    @property
+    def name(self) -> str:
+        return f"{self.cells[0].name} and {len(self.cells) - 1} more"
+
+
+def _starting_episode(folder: Path, resume: bool) -> int:
+    from marl_nav.rl.runlog import EpisodeLog
+
+    return len(EpisodeLog.read(folder / "log.csv")) if resume and (folder / "log.csv").is_file() else 0
+
+
+def _record_cell(out: str, cell: TrainingCell, evaluation: Evaluation | None, summary: dict, attempts) -> dict:
+    """Evaluate a trained cell and write its cell.json, the last file of a finished cell."""
+    from marl_nav.rl.config import scenario_overrides
+
+    folder = cell_folder(out, cell)
     rows = []
     if evaluation is not None and TRAINED in evaluation.planners:
         planner = RunPlanner(str(folder), evaluation.weights)
         meta = _meta(evaluation, cell=cell.name, axes=cell.axes, weights=evaluation.weights)
         rows = _evaluate(folder, planner, {}, scenario_overrides(cell.config), evaluation, meta)
     record = {
-        "identity": identity,
+        "identity": cell_identity(cell, evaluation),
         "train": {
             key: summary[key]
             for key in ("episodes", "env_steps", "updates", "wall_seconds", "cpu_seconds", "success_last_100")
@@ -169,6 +184,48 @@ def run_training_cell(out: str, cell: TrainingCell, evaluation: Evaluation | Non
     }
     atomic_write_text(folder / CELL_RECORD, json.dumps(record, indent=1) + "\n")
     return record
+
+
+def run_training_cell(out: str, cell: TrainingCell, evaluation: Evaluation | None) -> dict:
+    """Train the cell (resuming from its checkpoint if it has one), evaluate it, write cell.json."""
+    from marl_nav.models import CHECKPOINT
+    from marl_nav.rl.train import train
+
+    folder = cell_folder(out, cell)
+    if (done := finished(folder, CELL_RECORD, cell_identity(cell, evaluation))) is not None:
+        return done
+    folder.mkdir(parents=True, exist_ok=True)
+    resume = (folder / CHECKPOINT).is_file()
+    attempts = _start_attempt(folder, _starting_episode(folder, resume))
+    summary = train(cell.config, folder, resume=resume, progress=False)
+    return _record_cell(out, cell, evaluation, summary, attempts)
+
+
+def run_seed_group(out: str, group: SeedGroup, evaluation: Evaluation | None) -> list[dict]:
+    """Train a seed group in lockstep (each lane resuming from its own checkpoint if it has one),
+    then evaluate every cell and write its cell.json; returns the cells' records in order."""
+    from marl_nav.models import CHECKPOINT
+    from marl_nav.rl import paper_loop
+
+    records: dict[str, dict] = {}
+    todo = []
+    for cell in group.cells:
+        done = finished(cell_folder(out, cell), CELL_RECORD, cell_identity(cell, evaluation))
+        if done is not None:
+            records[cell.name] = done
+        else:
+            todo.append(cell)
+    if todo:
+        folders = [cell_folder(out, cell) for cell in todo]
+        resume = [(folder / CHECKPOINT).is_file() for folder in folders]
+        attempts = []
+        for folder, resumed in zip(folders, resume, strict=True):
+            folder.mkdir(parents=True, exist_ok=True)
+            attempts.append(_start_attempt(folder, _starting_episode(folder, resumed)))
+        summaries = paper_loop.run([cell.config for cell in todo], folders, resume=resume, progress=False)
+        for cell, summary, tries in zip(todo, summaries, attempts, strict=True):
+            records[cell.name] = _record_cell(out, cell, evaluation, summary, tries)
+    return [records[cell.name] for cell in group.cells]
 
 
 def run_reference(out: str, reference: ReferenceCell, evaluation: Evaluation) -> dict:

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from rliable import library, metrics
 
-from marl_nav.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED
+from marl_nav.stats import BOOTSTRAP_SEED
 from marl_nav.sweep import parse_sweep
 from marl_nav.sweep.summary import TAUS, interval_estimates, performance_profiles, score_matrices, write_summary
 from marl_nav.sweep.tasks import CELL_RECORD, cell_folder
+from tests.sweep.conftest import RESAMPLES
 
 # 8 runs x 2 tasks: the IQM drops the 2 lowest and 2 highest of the 16 scores
 KNOWN = np.array([[0.1, 0.9], [0.2, 0.8], [0.3, 0.7], [0.4, 0.6], [0.5, 0.5], [0.0, 1.0], [0.25, 0.75], [0.35, 0.65]])
@@ -26,7 +27,7 @@ def test_the_iqm_and_its_intervals_are_rliables():
     points, intervals = library.get_interval_estimates(
         {"a": KNOWN, "b": KNOWN[:5] * 0.5},
         lambda x: np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x)]),
-        reps=BOOTSTRAP_RESAMPLES,
+        reps=RESAMPLES,  # the estimates' default in these tests (conftest.py)
     )
     for key in ("a", "b"):
         for i, metric in enumerate(("IQM", "mean")):
@@ -104,6 +105,7 @@ def test_the_score_matrices_group_cells_by_everything_but_the_seed(tmp_path):
 
     written = write_summary(tmp_path, sweep)
     aggregates = json.loads((tmp_path / "aggregates.json").read_text())
+    assert aggregates["resamples"] == RESAMPLES
     assert aggregates["greedy_success"] == json.loads(json.dumps(interval_estimates(greedy)))
     summary = (tmp_path / "summary.md").read_text()
     improved = aggregates["greedy_success"]["preset=improved"]["IQM"]
