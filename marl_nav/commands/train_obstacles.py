@@ -6,6 +6,7 @@ marl-nav train-obstacles --objective yield --robot astar --out runs/yield-astar
 marl-nav train-obstacles --robot dqn --checkpoint runs/paper-s0 --out runs/adv-mine
 marl-nav train-obstacles --rounds 2 --out runs/rounds          # obstacles, robot, obstacles, robot
 marl-nav train-obstacles --resume runs/adv-dqn                 # continue a killed run
+marl-nav train-obstacles --logger tensorboard --out runs/adv   # TorchRL logger beside batches.csv (csv by default)
 ```
 
 Every flag besides --out/--resume/--checkpoint/--no-progress is a field of
@@ -20,7 +21,7 @@ from pathlib import Path
 
 
 def add_parser(subparsers) -> None:
-    from marl_nav.rl.config import add_config_arguments
+    from marl_nav.rl.config import LOGGERS, add_config_arguments
     from marl_nav.rl.obstacle_config import CRITICS, ObstacleConfig
 
     p = subparsers.add_parser(
@@ -29,7 +30,7 @@ def add_parser(subparsers) -> None:
         description="The K obstacles of a scenario learn as one TorchRL group (MAPPO: ClipPPOLoss, a shared "
         "MultiAgentMLP actor, a centralized critic) against a frozen robot planner, under the same rules. "
         "Writes config.json, log.csv, batches.csv, checkpoint.pt, obstacles.pt (the learned policy), "
-        "training.png and summary.json into --out; with --rounds N, one folder per round.",
+        "training.png, summary.json and the TorchRL logger's logs/ into --out; with --rounds N, one folder per round.",
     )
     p.add_argument("--out", default=None, help="run directory (default runs/obstacles-<objective>-<robot>-s<seed>)")
     p.add_argument(
@@ -43,10 +44,10 @@ def add_parser(subparsers) -> None:
         default=None,
         metavar="DIR",
         help="continue the run in DIR from its last checkpoint (its config.json; only --frames, "
-        "--checkpoint-every, --eval-episodes, --threads may change)",
+        "--checkpoint-every, --eval-episodes, --threads, --logger may change)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_config_arguments(p, ObstacleConfig, choices={"critic": CRITICS}, label="default")
+    add_config_arguments(p, ObstacleConfig, choices={"critic": CRITICS, "logger": LOGGERS}, label="default")
     p.set_defaults(func=run)
 
 

@@ -682,6 +682,15 @@ def log_selection(logger, row: dict) -> None:
         logger.log_scalar("validation/success", float(row["val_success"]), step=int(row["episode"]))
 
 
+def log_scalars(logger, scalars: dict[str, float], step: int) -> None:
+    """Scalars at one step; a NaN (e.g. a rate over no finished episode) is left out."""
+    if logger is None:
+        return
+    for name, value in scalars.items():
+        if not math.isnan(float(value)):
+            logger.log_scalar(name, float(value), step=int(step))
+
+
 def close_logger(logger) -> None:
     """Flush and close a logger's files (TensorBoard's writer, W&B's run)."""
     experiment = getattr(logger, "experiment", None)

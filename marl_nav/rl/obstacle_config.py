@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from marl_nav.rl.config import JsonConfig, _param
+from marl_nav.rl.config import LOGGERS, JsonConfig, _param
 
 CRITICS = ("central", "local")
 
@@ -56,6 +56,10 @@ class ObstacleConfig(JsonConfig):
         500, "episodes of the end-of-run evaluation: robot success against learned and random walkers (0: skip)"
     )
     threads: int = _param(1, "torch CPU threads")
+    logger: str = _param(
+        "csv",
+        "TorchRL logger beside batches.csv: 'csv', 'tensorboard' or 'wandb' (offline), in <run>/logs; 'none': off",
+    )
     rounds: int = _param(
         1,
         "with N > 1 alternate N times: the obstacles train against the current robot, then the robot"
@@ -96,6 +100,7 @@ class ObstacleConfig(JsonConfig):
             "checkpoint_every": (self.checkpoint_every >= 1, ">= 1"),
             "eval_episodes": (self.eval_episodes >= 0, ">= 0"),
             "threads": (self.threads >= 1, ">= 1"),
+            "logger": (self.logger in LOGGERS, ", ".join(LOGGERS)),
             "rounds": (self.rounds >= 1, ">= 1"),
             "robot_episodes": (self.robot_episodes >= 1, ">= 1"),
         }

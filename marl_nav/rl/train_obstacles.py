@@ -12,13 +12,14 @@ robot under test acts by itself; the parts come from `marl_nav.rl.factories`. Pe
 3. `epochs` passes of shuffled minibatches through `ClipPPOLoss` (clipped surrogate
    + critic_coeff * value loss - entropy_coeff * entropy), gradient clipping, Adam;
 4. every finished episode is logged (the robot's outcome, the obstacles' mean return), every
-   batch's losses too; checkpoints every `checkpoint_every` batches and at the end.
+   batch's losses too (batches.csv, and the TorchRL logger of `cfg.logger` at step = env steps);
+   checkpoints every `checkpoint_every` batches and at the end.
 
 Outputs in the run directory: config.json, log.csv (one row per episode), batches.csv (one row
 per batch), checkpoint.pt (full training state, for `--resume`), obstacles.pt (the learned
 policy, an `ObstacleMLP`: what `--obstacle-policy` and a scenario's `obstacles.policy` load),
-training.png and summary.json (with the robot's success against the learned and the scenario's
-walkers on the test seeds).
+training.png, summary.json (with the robot's success against the learned and the scenario's
+walkers on the test seeds) and the TorchRL logger's files under logs/.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ BATCH_COLUMNS = [
 ]  # fmt: skip
 LOGGED_TERMS = F.PPO_LOGGED_TERMS
 # Fields a resumed run may change; any other difference makes the checkpoint a mismatch.
-RESUMABLE_CHANGES = {"frames", "checkpoint_every", "eval_episodes", "threads"}
+RESUMABLE_CHANGES = {"frames", "checkpoint_every", "eval_episodes", "threads", "logger"}
 
 
 def train_obstacles(cfg: ObstacleConfig, out: str | Path, resume: bool = False, progress: bool = True) -> dict:
@@ -71,6 +72,7 @@ def train_obstacles(cfg: ObstacleConfig, out: str | Path, resume: bool = False, 
     optimizer = torch.optim.Adam(loss_fn.parameters(), lr=cfg.lr)
     log = EpisodeLog(out / "log.csv", columns=LOG_COLUMNS)
     batches_log = EpisodeLog(out / "batches.csv", columns=BATCH_COLUMNS)
+    logger = F.make_logger(cfg, out)
     counters = {"batch": 0, "env_steps": 0, "episode": 0, "env_episodes": [0] * env.n_envs}
     wall_before = 0.0
 
@@ -168,6 +170,7 @@ def train_obstacles(cfg: ObstacleConfig, out: str | Path, resume: bool = False, 
             reward=round(float(rewards.mean()), 5),
             **{key: round(value, 5) for key, value in mean.items()},
         )
+        F.log_scalars(logger, _batch_scalars(batches_log.rows[-1]), step=counters["env_steps"])
         bar.update(data.numel())
         bar.set_postfix(
             robot_success=f"{np.mean(recent):.2f}" if recent else "-",
@@ -182,6 +185,7 @@ def train_obstacles(cfg: ObstacleConfig, out: str | Path, resume: bool = False, 
             break
     bar.close()
     collector.shutdown()
+    F.close_logger(logger)
     wall = elapsed()
 
     # --- the end: the curve and the robot against the learned and the scenario's walkers -------
@@ -200,6 +204,14 @@ def train_obstacles(cfg: ObstacleConfig, out: str | Path, resume: bool = False, 
     }
     atomic_write_bytes(out / "summary.json", json.dumps(summary, indent=2).encode())
     return summary
+
+
+def _batch_scalars(row: dict) -> dict[str, float]:
+    """A row of batches.csv as the logger's scalars: the robot's outcomes, the reward, PPO's terms."""
+    names = {"success": "train/robot_success", "dynamic_collision": "train/dynamic_collision"}
+    names |= {"reward": "train/reward", "episodes": "train/episodes"}
+    names |= {key: f"ppo/{key}" for key in LOGGED_TERMS}
+    return {name: row[key] for key, name in names.items()}
 
 
 def evaluate_walkers(cfg: ObstacleConfig, walkers: str, planner) -> dict:
@@ -295,6 +307,7 @@ def alternate(cfg: ObstacleConfig, out: str | Path, progress: bool = True) -> li
             scenario_overrides={"speed": cfg.speed} if cfg.speed else {},
             seed=cfg.seed + r - 1,
             eval_scenarios=(cfg.scenario,),
+            logger=cfg.logger,
         )
         if not (folder / "robot" / "summary.json").is_file():
             resume = (folder / "robot" / ckpt.CHECKPOINT).is_file()

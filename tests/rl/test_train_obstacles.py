@@ -1,5 +1,6 @@
 """Obstacle training (MAPPO): parameter layouts, a tiny-budget adversary that learns, resume, rounds, the CLI."""
 
+import csv
 import json
 import subprocess
 import sys
@@ -160,3 +161,27 @@ def test_env_factory_uses_the_config(walkers):
     env = F.make_obstacle_env(tiny(walkers, objective="yield", speed=2), seed=0)
     assert env.speed == 2 and env.objective.name == "yield" and env.params.max_steps == 20
     assert np.all(env.full_observation_spec["obstacle", "observation"].shape[-1:] == (12,))
+
+
+@pytest.mark.parametrize("kind", ["csv", "tensorboard"])
+def test_torchrl_logger_writes_every_batchs_scalars(walkers, tmp_path, kind):
+    if kind == "tensorboard":
+        pytest.importorskip("tensorboard")
+    cfg = tiny(walkers, robot="random", frames=16 * 32 * 3, eval_episodes=0, logger=kind)
+    train_obstacles(cfg, tmp_path / "run", progress=False)
+    batches = list(csv.DictReader((tmp_path / "run" / "batches.csv").read_text().splitlines()))
+    logs = tmp_path / "run" / F.LOGS / "run"
+    expected = [(int(b["env_steps"]), float(b["loss_objective"])) for b in batches]
+    if kind == "csv":
+        lines = (logs / "scalars" / "ppo" / "loss_objective.csv").read_text().split()
+        assert [(int(s), float(v)) for s, v in (line.split(",") for line in lines)] == expected
+        assert (logs / "scalars" / "train" / "robot_success.csv").is_file()
+    else:
+        from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+        events = EventAccumulator(str(logs))
+        events.Reload()
+        assert {"train/robot_success", "train/reward", "ppo/entropy"} <= set(events.Tags()["scalars"])
+        logged = [(e.step, e.value) for e in events.Scalars("ppo/loss_objective")]
+        assert logged == [(s, pytest.approx(v)) for s, v in expected]
+    assert json.loads((tmp_path / "run" / "config.json").read_text())["logger"] == kind
