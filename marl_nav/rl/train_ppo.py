@@ -156,7 +156,8 @@ def train_ppo(cfg: TrainConfig, out: str | Path, resume: bool = False, progress:
     # --- the end: plots and a short greedy evaluation on the test maps ---------------------
     from marl_nav.rl import plots
 
-    plots.training_figures(log.rows, out)
+    if cfg.figures:
+        plots.training_figures(log.rows, out)
     net.eval()
     evaluation = evaluate_greedy(net, cfg, PPOPlanner.from_network) if cfg.eval_episodes else {}
     best_evaluation = {}
