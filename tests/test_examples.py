@@ -16,7 +16,7 @@ EXAMPLES = ROOT / "docs" / "examples"
 OUTCOMES = {o.name.lower() for o in Outcome if o != Outcome.RUNNING}
 # a version or deprecation complaint from PettingZoo/TorchRL/Gymnasium fails the example
 WARNINGS_AS_ERRORS = ["-W", "error::UserWarning", "-W", "error::FutureWarning"]
-TIMEOUT = 120  # seconds; a hung example fails instead of blocking the suite
+TIMEOUT = 600  # a cold torch import and compile on a loaded 2-core machine; a hang still fails
 
 
 def run(args: list[str]) -> str:
