@@ -7,8 +7,9 @@ marl-nav sweep SWEEP.toml --out /shared/runs/s --ray HEAD_IP:6379      # an exis
 marl-nav sweep SWEEP.toml --dry-run                                    # check the file, list the cells
 ```
 
-Re-running the same command skips the finished cells and resumes the others from their last
-checkpoint. Writes DIR/cells/<cell>/ (each a run folder of `marl-nav train` plus its
+Locally, the paper protocol's cells that differ only in their seed train as one lockstep process
+(`marl-nav train --seeds`; `--no-lockstep`: one process per cell). Re-running the same command
+skips the finished cells and resumes the others from their last checkpoint. Writes DIR/cells/<cell>/ (each a run folder of `marl-nav train` plus its
 evaluation), DIR/references/, DIR/summary.md, DIR/aggregates.json and DIR/figures/.
 """
 
