@@ -120,7 +120,7 @@ def planner_spec(text: str):
 
 def evaluate(args) -> None:
     from marl_nav.evaluation import evaluate as run_cells
-    from marl_nav.evaluation.cells import CellSpec, cell_specs
+    from marl_nav.evaluation.cells import cell_specs
     from marl_nav.evaluation.suites import suite_specs
     from marl_nav.stats import wilson_interval
 
@@ -130,15 +130,14 @@ def evaluate(args) -> None:
     rows = []
     for text in args.planners:
         planner, kwargs, label = planner_spec(text)
-        name = "ppo" if planner == "ppo" else label
+        options = {planner if isinstance(planner, str) else label: kwargs}
         specs = []
         if "maps" in args.cells:
-            specs += cell_specs(["A", "B", "C", "D"], [name], [1], {name: kwargs}, overrides=overrides)
+            specs += cell_specs(["A", "B", "C", "D"], [planner], [1], options, overrides=overrides)
         if "speeds" in args.cells:
-            specs += cell_specs(["B"], [name], range(2, 7), {name: kwargs}, overrides=overrides)
+            specs += cell_specs(["B"], [planner], range(2, 7), options, overrides=overrides)
         if "unseen" in args.cells:
-            specs += suite_specs("unseen", [name], args.episodes, planner_kwargs={name: kwargs}, overrides=overrides)
-        specs = [CellSpec(s.scenario, planner, s.planner_kwargs, s.seed_base) for s in specs]
+            specs += suite_specs("unseen", [planner], args.episodes, planner_kwargs=options, overrides=overrides)
         for cell in run_cells(specs, args.episodes, workers=1, desc=label):
             success = cell.episodes.outcome == 1
             lo, hi = wilson_interval(int(success.sum()), len(success))

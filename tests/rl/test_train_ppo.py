@@ -118,3 +118,11 @@ def test_config_refusals(room):
         tiny(room, network="cnn", observation="paper")
     with pytest.raises(ValueError, match="'minibatch_size' = 1000 is invalid"):
         tiny(room, minibatch_size=1000)
+
+
+def test_shipped_checkpoint_loads_with_its_layout():
+    planner = make_planner("ppo")
+    assert planner.checkpoint.name == "best_model.pt" and planner.checkpoint.parent.name == "ppo"
+    assert planner.net.obs_dim == 201 and planner.scenario_overrides == {
+        "observation": "local", "actions": 5, "sensing_radius": 3, "observe_speed": True, "observe_goal_field": True,
+    }  # fmt: skip
