@@ -48,6 +48,13 @@ REWARD, DONE, TERMINATED, TRUNCATED = (ROBOT, "reward"), (ROBOT, "done"), (ROBOT
 TRANSITION_KEYS = [OBS, ACTION, ("next", OBS), ("next", REWARD), ("next", DONE), ("next", TERMINATED)]
 
 
+def seed_everything(seed: int, threads: int) -> None:
+    """Seed torch and numpy's global generator and set torch's thread count (every trainer's first step)."""
+    torch.manual_seed(seed)
+    np.random.seed(seed % 2**32)
+    torch.set_num_threads(threads)
+
+
 def robot_transitions(data):
     """The robot's part of collected data [*B, T], its agent dim (of size 1) dropped:
     ("robot", "observation") [*B, T, 8], ("robot", "action") [*B, T], ("next", "robot", "done") [*B, T, 1]...

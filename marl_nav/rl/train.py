@@ -23,7 +23,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import torch
 from tqdm import tqdm
 
 from marl_nav import core
@@ -36,12 +35,6 @@ from marl_nav.rl.runlog import EpisodeLog
 from marl_nav.rl.selection import Selection, evaluate_greedy
 
 COLLISIONS = np.array([int(o) for o in core.COLLISIONS])
-
-
-def seed_everything(seed: int, threads: int) -> None:
-    torch.manual_seed(seed)
-    np.random.seed(seed % 2**32)
-    torch.set_num_threads(threads)
 
 
 def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True) -> dict:
@@ -59,7 +52,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
 
         return paper_loop.run([cfg], [out], resume=resume, progress=progress)[0]
     out.mkdir(parents=True, exist_ok=True)
-    seed_everything(cfg.seed, cfg.threads)
+    F.seed_everything(cfg.seed, cfg.threads)
 
     # --- the parts -------------------------------------------------------------------------
     scenario = F.make_scenario(cfg)

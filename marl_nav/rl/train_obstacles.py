@@ -40,7 +40,6 @@ from marl_nav.rl import checkpoint as ckpt
 from marl_nav.rl import factories as F
 from marl_nav.rl.obstacle_config import ObstacleConfig
 from marl_nav.rl.runlog import EpisodeLog
-from marl_nav.rl.train import seed_everything
 
 POLICY, CHECKPOINT = "obstacles.pt", "checkpoint.pt"
 CHECKPOINT_FORMAT, CHECKPOINT_VERSION = "marl-nav/obstacle-checkpoint", 1
@@ -61,7 +60,7 @@ def train_obstacles(cfg: ObstacleConfig, out: str | Path, resume: bool = False, 
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    seed_everything(cfg.seed, cfg.threads)
+    F.seed_everything(cfg.seed, cfg.threads)
 
     # --- the parts -------------------------------------------------------------------------
     env = F.make_obstacle_env(cfg, seed=cfg.seed)

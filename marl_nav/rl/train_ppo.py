@@ -40,7 +40,6 @@ from marl_nav.rl import factories as F
 from marl_nav.rl.config import TrainConfig
 from marl_nav.rl.runlog import EpisodeLog
 from marl_nav.rl.selection import Selection, evaluate_greedy
-from marl_nav.rl.train import seed_everything
 
 LOG_COLUMNS = ["episode", "return", "steps", "success", "collision", "timeout", "env_steps"]
 LOGGED_TERMS = F.PPO_LOGGED_TERMS
@@ -54,7 +53,7 @@ def train_ppo(cfg: TrainConfig, out: str | Path, resume: bool = False, progress:
         raise ValueError(f"{out}: a PPO run does not resume; train it again (a full run takes minutes)")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    seed_everything(cfg.seed, cfg.threads)
+    F.seed_everything(cfg.seed, cfg.threads)
 
     # --- the parts -------------------------------------------------------------------------
     scenario = F.make_scenario(cfg)
