@@ -316,8 +316,9 @@ PRESETS: dict[str, dict[str, Any]] = {
         "eps_frames": 20_000,
         "loop": "collector",
     },
-    # `robust` (ours): the DQN family at its best over the local map with the goal field, wait,
-    # randomized tasks; its values and what each buys are measured in docs/training.md.
+    # `robust` (ours): the DQN family with every extra over the local map with the goal field, wait,
+    # randomized tasks; docs/training.md gives its values and its measured results (no ablation yet:
+    # what each part buys is not measured).
     "robust": {
         "observation": "local",
         "sensing_radius": 3,
