@@ -25,16 +25,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from marl_nav import core
 from marl_nav.files import atomic_write_bytes
 from marl_nav.models import BEST_MODEL, load_model
 from marl_nav.rl import checkpoint as ckpt
 from marl_nav.rl import factories as F
 from marl_nav.rl.config import TrainConfig
-from marl_nav.rl.runlog import EpisodeLog
+from marl_nav.rl.runlog import EpisodeLog, RunningEpisodes, outcome_columns
 from marl_nav.rl.selection import Selection, evaluate_greedy
-
-COLLISIONS = np.array([int(o) for o in core.COLLISIONS])
 
 
 def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True) -> dict:
@@ -109,8 +106,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
 
     # per-env accumulators of the running episode
     n_envs = env.batch_size.numel()
-    ep_return = np.zeros(n_envs)
-    ep_steps = np.zeros(n_envs, dtype=np.int64)
+    episodes = RunningEpisodes(n_envs)
     loss_sum, loss_count = 0.0, 0
     ep_loss_start = np.zeros((n_envs, 2))  # (loss_sum, loss_count) when the episode began
     recent = [row["success"] for row in log.rows[-100:]]
@@ -155,33 +151,26 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
 
         # --- bookkeeping of finished episodes ---------------------------------------------
         nxt = data["next", "robot"]
-        reward = nxt["reward"].reshape(n_envs).numpy()
-        ep_return += reward
-        ep_steps += 1
-        finished = np.flatnonzero(nxt["done"].reshape(n_envs).numpy())
-        outcome = nxt["info", "outcome"].reshape(n_envs).numpy().astype(np.int64)
-        for i in finished:
+        finished = episodes.finished(nxt["reward"].numpy(), nxt["done"].numpy(), nxt["info", "outcome"].numpy())
+        episode_before = counters["episode"]
+        for _, i, episode_return, steps, outcome in finished:
             counted = loss_count - ep_loss_start[i, 1]
-            success = int(outcome[i] == core.Outcome.SUCCESS)
             row = dict(
                 episode=counters["episode"],
-                **{"return": round(float(ep_return[i]), 4)},
-                steps=int(ep_steps[i]),
-                success=success,
-                collision=int(np.isin(outcome[i], COLLISIONS)),
-                timeout=int(outcome[i] == core.Outcome.TIMEOUT),
+                **{"return": round(episode_return, 4)},
+                steps=steps,
+                **outcome_columns(outcome),
                 epsilon=schedule.value,
                 mean_loss=(loss_sum - ep_loss_start[i, 0]) / counted if counted else math.nan,
                 env_steps=counters["env_steps"],
             )
             log.add(**row)
-            recent = (recent + [success])[-100:]
+            recent = (recent + [row["success"]])[-100:]
             F.log_episode(logger, row, float(np.mean(recent)))
             counters["episode"] += 1
             counters["env_episodes"][i] += 1
             if cfg.eps_schedule == "episode":
                 exploration.eps.fill_(schedule.step())  # eq. 6: the next episode's epsilon
-            ep_return[i], ep_steps[i] = 0.0, 0
             ep_loss_start[i] = (loss_sum, loss_count)
             bar.update(1)
             if counters["episode"] % 100 == 0:  # wall clock is kept out of log.csv, which must reproduce
@@ -193,7 +182,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
                 save_checkpoint()
             if counters["episode"] >= cfg.episodes:
                 break
-        if finished.size:
+        if counters["episode"] > episode_before:
             bar.set_postfix(
                 success100=f"{np.mean(recent):.2f}",
                 eps=f"{schedule.value:.3f}",

@@ -39,7 +39,7 @@ from marl_nav.models import atomic_torch_save, save_obstacle_policy, torch_load
 from marl_nav.rl import checkpoint as ckpt
 from marl_nav.rl import factories as F
 from marl_nav.rl.obstacle_config import ObstacleConfig
-from marl_nav.rl.runlog import EpisodeLog
+from marl_nav.rl.runlog import EpisodeLog, RunningEpisodes, outcome_columns
 
 POLICY, CHECKPOINT = "obstacles.pt", "checkpoint.pt"
 CHECKPOINT_FORMAT, CHECKPOINT_VERSION = "marl-nav/obstacle-checkpoint", 1
@@ -120,8 +120,7 @@ def train_obstacles(cfg: ObstacleConfig, out: str | Path, resume: bool = False, 
 
     # per-env accumulators of the running episode
     n_envs = env.n_envs
-    ep_return = np.zeros(n_envs)
-    ep_steps = np.zeros(n_envs, dtype=np.int64)
+    episodes = RunningEpisodes(n_envs)
     recent: list[int] = [row["success"] for row in log.rows[-200:]]
     bar = tqdm(total=cfg.frames, initial=counters["env_steps"], disable=not progress, unit="step", dynamic_ncols=True)
     for data in collector if remaining > 0 else []:
@@ -139,26 +138,18 @@ def train_obstacles(cfg: ObstacleConfig, out: str | Path, resume: bool = False, 
         dones = data["next", "done"].squeeze(-1).numpy()
         outcomes = nxt["info", "outcome"][..., 0].numpy().astype(np.int64)
         ended = []
-        for t in range(dones.shape[1]):
-            ep_return += rewards[:, t]
-            ep_steps += 1
-            for i in np.flatnonzero(dones[:, t]):
-                outcome = outcomes[i, t]
-                success = int(outcome == core.Outcome.SUCCESS)
-                log.add(
-                    episode=counters["episode"],
-                    **{"return": round(float(ep_return[i]), 4)},
-                    steps=int(ep_steps[i]),
-                    success=success,
-                    collision=int(outcome in core.COLLISIONS),
-                    dynamic_collision=int(outcome == core.Outcome.COLLISION_DYNAMIC),
-                    timeout=int(outcome == core.Outcome.TIMEOUT),
-                    env_steps=counters["env_steps"] - n_envs * (dones.shape[1] - 1 - t),
-                )
-                ended.append(log.rows[-1])
-                counters["episode"] += 1
-                counters["env_episodes"][i] += 1
-                ep_return[i], ep_steps[i] = 0.0, 0
+        for t, i, episode_return, steps, outcome in episodes.finished(rewards, dones, outcomes):
+            log.add(
+                episode=counters["episode"],
+                **{"return": round(episode_return, 4)},
+                steps=steps,
+                **outcome_columns(outcome),
+                dynamic_collision=int(outcome == core.Outcome.COLLISION_DYNAMIC),
+                env_steps=counters["env_steps"] - n_envs * (dones.shape[1] - 1 - t),
+            )
+            ended.append(log.rows[-1])
+            counters["episode"] += 1
+            counters["env_episodes"][i] += 1
         recent = (recent + [row["success"] for row in ended])[-200:]
         batches_log.add(
             batch=counters["batch"],

@@ -32,19 +32,17 @@ import torch
 from tensordict.nn import TensorDictSequential
 from tqdm import tqdm
 
-from marl_nav import core
 from marl_nav.files import atomic_write_bytes
 from marl_nav.models import BEST_MODEL, MODEL, atomic_torch_save
 from marl_nav.policies.ppo import PPOPlanner, load_actor, ppo_payload
 from marl_nav.rl import factories as F
 from marl_nav.rl.config import TrainConfig
-from marl_nav.rl.runlog import EpisodeLog
+from marl_nav.rl.runlog import EpisodeLog, RunningEpisodes, outcome_columns
 from marl_nav.rl.selection import Selection, evaluate_greedy
 
 LOG_COLUMNS = ["episode", "return", "steps", "success", "collision", "timeout", "env_steps"]
 LOGGED_TERMS = F.PPO_LOGGED_TERMS
 BATCH_COLUMNS = ["batch", "env_steps", "episodes", "success", "reward", *LOGGED_TERMS]
-COLLISIONS = np.array([int(o) for o in core.COLLISIONS])
 
 
 def train_ppo(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True) -> dict:
@@ -75,8 +73,7 @@ def train_ppo(cfg: TrainConfig, out: str | Path, resume: bool = False, progress:
     counters = {"batch": 0, "env_steps": 0, "episode": 0, "updates": 0}
 
     n_envs = env.batch_size.numel()
-    ep_return = np.zeros(n_envs)
-    ep_steps = np.zeros(n_envs, dtype=np.int64)
+    episodes = RunningEpisodes(n_envs)
     recent: list[int] = []
     timeline: list[list] = []  # [episode, env steps, wall seconds] after every batch of 100 episodes
     start, cpu_start = time.perf_counter(), time.process_time()
@@ -96,25 +93,18 @@ def train_ppo(cfg: TrainConfig, out: str | Path, resume: bool = False, progress:
         dones = data["next", "done"].reshape(n_envs, -1).numpy()
         outcomes = data["next", "robot", "info", "outcome"].reshape(n_envs, -1).numpy().astype(np.int64)
         ended = []
-        for t in range(dones.shape[1]):
-            ep_return += rewards[:, t]
-            ep_steps += 1
-            for i in np.flatnonzero(dones[:, t]):
-                outcome = outcomes[i, t]
-                log.add(
-                    episode=counters["episode"],
-                    **{"return": round(float(ep_return[i]), 4)},
-                    steps=int(ep_steps[i]),
-                    success=int(outcome == core.Outcome.SUCCESS),
-                    collision=int(np.isin(outcome, COLLISIONS)),
-                    timeout=int(outcome == core.Outcome.TIMEOUT),
-                    env_steps=counters["env_steps"] - n_envs * (dones.shape[1] - 1 - t),
-                )
-                ended.append(log.rows[-1])
-                counters["episode"] += 1
-                ep_return[i], ep_steps[i] = 0.0, 0
-                if counters["episode"] % 100 == 0:
-                    timeline.append([counters["episode"], counters["env_steps"], round(time.perf_counter() - start, 2)])
+        for t, _, episode_return, steps, outcome in episodes.finished(rewards, dones, outcomes):
+            log.add(
+                episode=counters["episode"],
+                **{"return": round(episode_return, 4)},
+                steps=steps,
+                **outcome_columns(outcome),
+                env_steps=counters["env_steps"] - n_envs * (dones.shape[1] - 1 - t),
+            )
+            ended.append(log.rows[-1])
+            counters["episode"] += 1
+            if counters["episode"] % 100 == 0:
+                timeline.append([counters["episode"], counters["env_steps"], round(time.perf_counter() - start, 2)])
         recent = (recent + [row["success"] for row in ended])[-100:]
         row = dict(
             batch=counters["batch"],
