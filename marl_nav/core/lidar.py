@@ -19,23 +19,25 @@ def beam_reading(walls, occupied, x, y, beam, lidar_range):
 
 
 @njit(cache=True, inline="always")
-def mark(occupied, cells, value):
-    for i in range(cells.shape[0]):
-        if cells[i, 0] >= 0:  # an absent walker (core.ABSENT, off the grid) occupies nothing
-            occupied[cells[i, 0], cells[i, 1]] = value
+def mark(occupied, cells, b, value):
+    """Set environment b's walker cells `cells[b]` of `cells` (B, K, 2) in `occupied` (W, H) to
+    `value`. Indexed in full: a per-environment view cost ~5% of the observation kernel."""
+    for i in range(cells.shape[1]):
+        if cells[b, i, 0] >= 0:  # an absent walker (core.ABSENT, off the grid) occupies nothing
+            occupied[cells[b, i, 0], cells[b, i, 1]] = value
 
 
 @njit(cache=True)
 def _lidar_kernel(walls, obstacles, origins, lidar_range, out):
     occupied = np.zeros(walls.shape[1:], dtype=np.bool_)
     for b in range(walls.shape[0]):
-        mark(occupied, obstacles[b], True)
+        mark(occupied, obstacles, b, True)
         for s in range(origins.shape[1]):
             for beam in range(4):
                 out[b, s, beam] = beam_reading(
                     walls[b], occupied, origins[b, s, 0], origins[b, s, 1], beam, lidar_range
                 )
-        mark(occupied, obstacles[b], False)
+        mark(occupied, obstacles, b, False)
 
 
 def cast_lidar(walls: np.ndarray, obstacles: np.ndarray, origins: np.ndarray, lidar_range: int) -> np.ndarray:

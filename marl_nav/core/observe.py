@@ -6,7 +6,7 @@ from numba import njit
 from marl_nav.core.constants import MAX_SPEED
 from marl_nav.core.dynamics import env_speed
 from marl_nav.core.lidar import beam_reading, mark
-from marl_nav.core.rng import LIDAR_SALT, MAP_SALT, env_noise, present_walkers, sensor_draw
+from marl_nav.core.rng import LIDAR_SALT, MAP_SALT, noise_entry, sensor_draw
 from marl_nav.core.world import Params, State
 
 # numba's cache keys these kernels on this file alone: after editing the jitted helpers they call
@@ -82,7 +82,7 @@ def _observe_kernel(
     n = obstacles.shape[1]
     occupied = np.zeros((w, h), dtype=np.bool_)
     for b in range(walls.shape[0]):
-        mark(occupied, obstacles[b], True)
+        mark(occupied, obstacles, b, True)
         rx, ry = robot[b, 0], robot[b, 1]
         if robot_mode > 0:  # eq. 1, and the diagonal cells with mode 2
             robot_obs[b, 0], robot_obs[b, 1] = rx / w, ry / h
@@ -98,18 +98,23 @@ def _observe_kernel(
                 x, y = rx + _DIAGONALS[j, 0], ry + _DIAGONALS[j, 1]
                 robot_obs[b, 8 + j] = 1.0 if (0 <= x < w and 0 <= y < h and occupied[x, y]) else 0.0
         if with_obstacles:
+            present = 0  # walkers on the grid, for the noise lanes
             for i in range(n):  # indexed in full, not through a per-obstacle view: ~12% faster
                 x, y = obstacles[b, i, 0], obstacles[b, i, 1]
                 if x < 0:  # absent (core.ABSENT): all zeros
                     for e in range(8):
                         obstacle_obs[b, i, e] = 0.0
                     continue
+                present += 1
                 obstacle_obs[b, i, 0], obstacle_obs[b, i, 1] = x / w, y / h
                 for beam in range(4):
                     obstacle_obs[b, i, 2 + beam] = beam_reading(walls[b], occupied, x, y, beam, lidar_range)
                 obstacle_obs[b, i, 6], obstacle_obs[b, i, 7] = (rx - x) / w, (ry - y) / h
-            env_noise(key[b], t[b], present_walkers(obstacles[b]), env_speed(speeds, b, speed), obstacle_obs[b, :, 8:])
-        mark(occupied, obstacles[b], False)
+            k = env_speed(speeds, b, speed)
+            for i in range(n):
+                for j in range(speed):
+                    obstacle_obs[b, i, 8 + j] = noise_entry(key[b], t[b], present, k, i, j)
+        mark(occupied, obstacles, b, False)
 
 
 @njit(cache=True)
@@ -124,8 +129,8 @@ def _local_kernel(
     before = np.zeros((w, h), dtype=np.bool_)
     features = (4 if goal_field else 3) * cells
     for b in range(walls.shape[0]):
-        mark(now, obstacles[b], True)
-        mark(before, previous[b], True)
+        mark(now, obstacles, b, True)
+        mark(before, previous, b, True)
         rx, ry = robot[b, 0], robot[b, 1]
         here = distance[b, rx, ry]
         # the earlier layer is what the sensor read one step earlier: its noise is that step's
@@ -154,8 +159,8 @@ def _local_kernel(
         out[b, features + 2], out[b, features + 3] = rx / w, ry / h
         if speed_entry:
             out[b, features + 4] = env_speed(speeds, b, speed) / MAX_SPEED
-        mark(now, obstacles[b], False)
-        mark(before, previous[b], False)
+        mark(now, obstacles, b, False)
+        mark(before, previous, b, False)
 
 
 def observe(params: Params, state: State, obstacles: bool = True) -> tuple[np.ndarray, np.ndarray | None]:

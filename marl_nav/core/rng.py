@@ -53,31 +53,21 @@ def sensor_draw(key, step, lane, lanes, salt):
 
 
 @njit(cache=True, inline="always")
-def env_noise(key, step, present, speed, out):
-    """One environment's noise `out` (K, k): walker i < `present`, sub-move j < `speed` (its own
-    count and k) gets lane i * speed + j of present * speed lanes; the other entries are 0. So an
-    environment whose scenario draws its walker count and speed per episode gets the numbers of
-    a fixed scenario of that count and speed."""
-    lanes = present * speed
-    for i in range(out.shape[0]):
-        for j in range(out.shape[1]):
-            out[i, j] = noise_value(key, step, i * speed + j, lanes) if i < present and j < speed else 0.0
-
-
-@njit(cache=True, inline="always")
-def present_walkers(cells):
-    """How many walkers of one environment's cells (K, 2) are on the grid (absent ones park at x = -1)."""
-    n = 0
-    for i in range(cells.shape[0]):
-        if cells[i, 0] >= 0:
-            n += 1
-    return n
+def noise_entry(key, step, present, speed, i, j):
+    """Entry (i, j) of one environment's noise (K, k): walker i < `present`, sub-move j < `speed`
+    (its own count and k) gets lane i * speed + j of present * speed lanes; the other entries are
+    0. So an environment whose scenario draws its walker count and speed per episode gets the
+    numbers of a fixed scenario of that count and speed. (The kernels loop over (i, j)
+    themselves: a helper filling the whole (K, k) block cost ~25% more in the observation.)"""
+    return noise_value(key, step, i * speed + j, present * speed) if i < present and j < speed else np.float32(0.0)
 
 
 @njit(cache=True)
 def _noise_kernel(key, step, present, speed, out):
     for b in range(key.shape[0]):
-        env_noise(key[b], step[b], present[b], speed[b], out[b])
+        for i in range(out.shape[1]):
+            for j in range(out.shape[2]):
+                out[b, i, j] = noise_entry(key[b], step[b], present[b], speed[b], i, j)
 
 
 @njit(cache=True)
@@ -100,7 +90,7 @@ def obstacle_noise(key: np.ndarray, step: np.ndarray, n_obstacles: int, speed: i
     key: (B,) uint64 episode keys; step: (B,) int step index t (0 for the first step).
     Returns (B, n_obstacles, speed) float32, each a multiple of 2**-24. `present` and `speeds`
     (B,) give each environment's own walker count and k (default: all n_obstacles, `speed`);
-    entries beyond them are 0 (`env_noise`).
+    entries beyond them are 0 (`noise_entry`).
     """
     key = np.ascontiguousarray(key, dtype=np.uint64)
     batch = len(key)
