@@ -138,14 +138,21 @@ def concat_states(states: list[State]) -> State:
 
 
 def assign(state: State, mask: np.ndarray, new: State) -> None:
-    """In place: the environments selected by `mask` take the values of `new` (one row per True)."""
-    for f in fields(State):
-        target, value = getattr(state, f.name), getattr(new, f.name)
+    """In place: the environments selected by `mask` (B,) bool take the values of `new` (one row per True)."""
+    mask = np.asarray(mask)
+    if mask.dtype != np.bool_ or mask.shape != (state.batch_size,):
+        raise ValueError(f"assign: mask must be ({state.batch_size},) bool, got {mask.shape} {mask.dtype}")
+    rows = np.flatnonzero(mask)  # once: a boolean mask is scanned again by every field's assignment
+    for name in _FIELDS:
+        target, value = getattr(state, name), getattr(new, name)
         if target.ndim > 1 and target.size and target.flags.c_contiguous:
             # each environment's row as one opaque item: numpy copies it whole instead of
             # element by element (a boolean-masked (B, W, H) copy is ~50x slower)
             target, value = _rows(target), _rows(np.ascontiguousarray(value, dtype=target.dtype))
-        target[mask] = value
+        target[rows] = value
+
+
+_FIELDS = tuple(f.name for f in fields(State))
 
 
 def _rows(a: np.ndarray) -> np.ndarray:
