@@ -38,6 +38,7 @@ _STATIC, _OFF_GRID = np.int8(Outcome.COLLISION_STATIC), np.int8(Outcome.COLLISIO
 _DYNAMIC, _TIMEOUT = np.int8(Outcome.COLLISION_DYNAMIC), np.int8(Outcome.TIMEOUT)
 _GOAL, _COLLISION, _CLOSER, _FARTHER, _UNCHANGED = range(5)  # indices into Rewards.as_array()
 _SWEPT, _END, _ENTER = (COLLISION_READINGS.index(r) for r in ("swept", "end", "enter"))  # kernel codes
+_BAD_ACTION, _BAD_SUBMOVE = 1, 2  # what the step kernel returns when it refuses its input
 
 
 @dataclass
@@ -126,8 +127,15 @@ def _step_kernel(
     rewards,
     out_reward,
     out_outcome,
+    out_terminated,
+    out_truncated,
     trajectory,
 ):
+    # the tables are indexed without bounds checks: refuse bad values before anything changes
+    if _out_of_range(action, deltas.shape[0]):
+        return _BAD_ACTION
+    if _out_of_range(submoves, SUBMOVE_DELTAS.shape[0]):
+        return _BAD_SUBMOVE
     n, k = submoves.shape[1], submoves.shape[2]
     # checked sub-steps: swept 0, 1, .., k; end 0 and k; enter 0
     last = 0 if reading == _ENTER else k
@@ -167,6 +175,9 @@ def _step_kernel(
             if t[b] >= max_steps:
                 outcome = _TIMEOUT
         out_outcome[b] = outcome
+        out_terminated[b] = outcome != _RUNNING and outcome != _TIMEOUT
+        out_truncated[b] = outcome == _TIMEOUT
+    return 0
 
 
 def move_obstacles(params: Params, state: State, submoves: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
@@ -204,11 +215,16 @@ def step(params: Params, state: State, action: np.ndarray, submoves: np.ndarray)
     """
     batch = state.batch_size
     n = params.actions
-    action = _in_range(np.ascontiguousarray(action, dtype=np.int64).reshape(batch), _ROBOT_ACTIONS[n])
+    action = np.ascontiguousarray(action, dtype=np.int64).reshape(batch)
+    submoves = np.ascontiguousarray(submoves, dtype=np.int64).reshape(batch, params.n_obstacles, params.speed)
     reward = np.empty(batch, dtype=np.float32)
     outcome = np.empty(batch, dtype=np.int8)
+    terminated = np.empty(batch, dtype=np.bool_)
+    truncated = np.empty(batch, dtype=np.bool_)
     trajectory = np.empty((batch, params.speed + 1, params.n_obstacles, 2), dtype=np.int64)
-    _step_kernel(
+    # one compiled call checks the ranges, steps and classifies the outcome: at B = 1 each extra
+    # call or numpy operation costs about as much as the step itself
+    refused = _step_kernel(
         state.walls,
         state.goal,
         state.robot,
@@ -217,17 +233,21 @@ def step(params: Params, state: State, action: np.ndarray, submoves: np.ndarray)
         state.t,
         state.speed,
         action,
-        _submoves(params, batch, submoves),
+        submoves,
         DELTAS[n],
         _READING_CODES[params.collision],
         params.max_steps,
-        params.rewards.as_array(),
+        params.reward_table,
         reward,
         outcome,
+        terminated,
+        truncated,
         trajectory,
     )
-    terminated = (outcome != _RUNNING) & (outcome != _TIMEOUT)
-    return StepResult(reward, terminated, outcome == _TIMEOUT, outcome, trajectory)
+    if refused:  # nothing was changed; name the first bad value
+        _in_range(action, _ROBOT_ACTIONS[n])
+        _in_range(submoves, _SUBMOVES)
+    return StepResult(reward, terminated, truncated, outcome, trajectory)
 
 
 def _submoves(params: Params, batch: int, submoves) -> np.ndarray:

@@ -48,7 +48,15 @@ class Params:
         """R of the local observation window: `sensing_radius`, or `lidar_range` when that is 0."""
         return self.sensing_radius or self.lidar_range
 
+    @property
+    def reward_table(self) -> np.ndarray:
+        """`rewards.as_array()`, built once (read-only): the step kernel reads it on every step."""
+        return self._reward_table
+
     def __post_init__(self):
+        table = self.rewards.as_array()
+        table.flags.writeable = False
+        object.__setattr__(self, "_reward_table", table)
         # `diagonals = True` is the older name of observation "diagonals": keep the two in step
         if self.diagonals and self.observation == "paper":
             object.__setattr__(self, "observation", "diagonals")
