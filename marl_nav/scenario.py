@@ -222,23 +222,25 @@ class Scenario:
 
     def initial_state(self, seeds: np.ndarray | list[int] | int) -> State:
         """The t = 0 state of one environment per seed (a generator draws its layout from the seed)."""
-        keys = seed_to_key(np.atleast_1d(np.asarray(seeds, dtype=np.int64)))
+        keys = seed_to_key(seeds)
         params = self.params()
         if self.generator is None:
             batch = len(keys)
-            walls, goal, start, obstacles, distance = self._layout
+            walls, goal, start, obstacles, distance, speed = self._layout
             # fresh (B, ...) copies of the cached layout, already of make_state's dtypes and shapes
-            # (make_state would copy them once more and search the distances again: this runs on every reset)
+            # (make_state would copy them once more and search the distances again: this runs on
+            # every reset; a copy costs half a repeat, and a batch of one is every PettingZoo reset)
+            copies = np.ndarray.copy if batch == 1 else (lambda a: a.repeat(batch, axis=0))
             state = State(
-                walls=walls.repeat(batch, axis=0),
-                goal=goal.repeat(batch, axis=0),
-                robot=start.repeat(batch, axis=0),
-                obstacles=obstacles.repeat(batch, axis=0),
+                walls=copies(walls),
+                goal=copies(goal),
+                robot=copies(start),
+                obstacles=copies(obstacles),
                 key=keys,
                 t=np.zeros(batch, dtype=np.int64),
-                previous=obstacles.repeat(batch, axis=0),
-                goal_distance=distance.repeat(batch, axis=0),
-                speed=np.full(batch, self.speed, dtype=np.int64),
+                previous=copies(obstacles),
+                goal_distance=copies(distance),
+                speed=copies(speed),
             )
         else:
             state = concat_states([self._generate(params, key) for key in keys])
@@ -247,13 +249,14 @@ class Scenario:
         return state
 
     @cached_property
-    def _layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The fixed layout as batch-of-one arrays: walls, goal, start, obstacles, goal distances.
+    def _layout(self) -> tuple[np.ndarray, ...]:
+        """The fixed layout as batch-of-one arrays: walls, goal, start, obstacles, goal distances, speed.
 
         Built once: converting the tuples on every reset was most of the auto-reset cost.
         """
         state = make_state(self.params(), self.walls[None], [self.goal], [self.start], self.obstacles, [0])
-        return state.walls, state.goal, state.robot, state.obstacles, state.goal_distance
+        speed = np.full(1, self.speed, dtype=np.int64)
+        return state.walls, state.goal, state.robot, state.obstacles, state.goal_distance, speed
 
     @cached_property
     def _start_goal_candidates(self) -> tuple[np.ndarray, np.ndarray]:

@@ -78,10 +78,12 @@ def _key_kernel(seeds, out):
 
 def seed_to_key(seed) -> np.ndarray:
     """Episode keys (uint64) of integer seeds, elementwise."""
-    seeds = np.atleast_1d(np.asarray(seed, dtype=np.int64)).astype(np.uint64)
-    keys = np.empty(seeds.size, dtype=np.uint64)
-    _key_kernel(seeds.ravel(), keys)  # one compiled loop: auto-reset computes hundreds of keys per step
-    return keys.reshape(seeds.shape)
+    seeds = np.atleast_1d(np.asarray(seed, dtype=np.int64))
+    keys = np.empty(seeds.shape, dtype=np.uint64)
+    # one compiled loop: auto-reset computes hundreds of keys per step; the seeds' bits read as
+    # uint64 (a view, what astype gives too)
+    _key_kernel(seeds.reshape(-1).view(np.uint64), keys.reshape(-1))
+    return keys
 
 
 def obstacle_noise(key: np.ndarray, step: np.ndarray, n_obstacles: int, speed: int, present=None, speeds=None):
