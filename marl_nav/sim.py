@@ -11,6 +11,7 @@ from marl_nav.policies import ObstaclePolicy, obstacle_policy
 from marl_nav.scenario import Scenario, load_scenario
 
 RENDER_MODES = ("ansi", "rgb_array")
+_OUTCOMES = {int(o): o for o in core.Outcome}  # by code: cheaper than calling the enum on every step
 
 
 class Sim:
@@ -40,7 +41,7 @@ class Sim:
     def reset(self, seed: int) -> None:
         self.seed = int(seed)
         self.state = self.scenario.initial_state([self.seed])
-        self.start = tuple(int(v) for v in self.state.robot[0])  # a generator may draw it per episode
+        self.start = tuple(self.state.robot[0].tolist())  # a generator may draw it per episode
         self.outcome = core.Outcome.RUNNING
         self.last_trajectory = None
         self._observe()
@@ -51,7 +52,7 @@ class Sim:
 
     def step(self, action: int, submoves: np.ndarray) -> core.StepResult:
         result = core.step(self.params, self.state, np.array([action]), submoves[None])
-        self.outcome = core.Outcome(int(result.outcome[0]))
+        self.outcome = _OUTCOMES[result.outcome[0]]
         self.last_trajectory = result.trajectory[0]
         self._observe()
         return result

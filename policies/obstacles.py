@@ -27,6 +27,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 NOISE_START = 8  # index of u_1 in an obstacle observation
 REL_X, REL_Y = 6, 7  # robot position relative to the obstacle, normalized
@@ -77,10 +78,32 @@ class RandomWalk(ObstaclePolicy):
     name = "random_walk"
 
     def __call__(self, obs, state=None):
-        return np.minimum((obs[..., NOISE_START:] * 4).astype(np.int64), 3)
+        # min(floor(4 u), 3), compiled: numpy's three passes cost 3x more on one environment
+        return _walk_kernel(np.ascontiguousarray(obs), NOISE_START)
 
     def torch_forward(self, obs):
         return (obs[..., NOISE_START:] * 4).long().clamp(max=3)
+
+
+@njit(cache=True, inline="always")
+def walk_move(u):
+    """RandomWalk's sub-move of one noise value u in [0, 1): min(floor(4 u), 3) (the hindsight
+    planner's compiled sweep draws its walkers' moves with it too)."""
+    return np.int64(min(u * 4.0, 3.0))
+
+
+@njit(cache=True)
+def _walk_kernel(obs, start):
+    """RandomWalk's sub-moves of the noise entries obs[..., start:]."""
+    d = obs.shape[-1]
+    k = d - start
+    rows = obs.size // d
+    flat = obs.reshape(-1)
+    out = np.empty(rows * k, np.int64)
+    for r in range(rows):
+        for m in range(k):
+            out[r * k + m] = walk_move(flat[r * d + start + m])
+    return out.reshape(obs.shape[:-1] + (k,))
 
 
 class Stationary(ObstaclePolicy):
