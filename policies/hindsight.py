@@ -36,6 +36,14 @@ error: the "enter" reading, under which the robot's cell blocks the walkers, so 
 depend on the robot's whole path (a sweep would have to carry the walkers' cells per robot path),
 and obstacle behaviours that depend on the robot (`chase`, learned ones), as for the oracle.
 It uses from the core state: the static map, the goal, its own cell, every walker's cell and t.
+
+**Speed.** For the scripted behaviours `random_walk` and `stationary` the whole step (M futures,
+up to H layers each) runs as one compiled call (`_futures_kernel`) built from the same rules
+(`core.dynamics.move_walkers`, `core.rng.noise_entry`, `obstacles.walk_move`,
+`reach.advance_one`) and skips the walkers' LiDAR, which those behaviours do not read; any other
+robot-independent behaviour takes the batched path through `core.observe`, its own `__call__`
+and `core.move_obstacles` (`_sweep`). Both give the same tallies
+(tests/test_hindsight_compiled.py).
 """
 
 from __future__ import annotations
@@ -43,11 +51,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from marl_nav import core
+from marl_nav.core.dynamics import env_speed, move_walkers
+from marl_nav.core.rng import noise_entry
+from marl_nav.policies.obstacles import RandomWalk, Stationary, walk_move
 from marl_nav.policies.oracle import checked_cells, robot_independent_policy, seed_fixed_reading
 from marl_nav.policies.planner import Planner
-from marl_nav.policies.reach import RobotMoves, advance
+from marl_nav.policies.reach import RobotMoves, advance, advance_one
 
 _SALT = 0x48494E44  # the planner's own stream: default_rng([episode seed, _SALT])
 
@@ -106,10 +118,39 @@ class HindsightPlanner(Planner):
         return max(1, min(remaining, d + self.config.slack))
 
     def act(self, observation, state) -> int:
-        m, (n_actions, cells) = self.config.samples, self.tables.shape[1:]
+        m, n_actions = self.config.samples, self.tables.shape[1]
         horizon = self.horizon(state)
+        keys = self.rng.integers(0, 2**64, size=m, dtype=np.uint64)  # each future's own noise
+        if type(self.policy) in _COMPILED:
+            wins, steps, survived = self._sweep_compiled(state, keys, horizon)
+        else:
+            wins, steps, survived = self._sweep(state, keys, horizon)
+        self.last_scores = Scores(wins, steps, survived, horizon)
+        return int(max(range(n_actions), key=lambda a: (wins[a], -steps[a], survived[a], -a)))
+
+    def _sweep_compiled(self, state, keys: np.ndarray, horizon: int):
+        """`_sweep` in one compiled call, for the scripted behaviours it knows (`_COMPILED`): the
+        same rules (`core.dynamics.move_walkers`, `core.rng.noise_entry`, `walk_move`,
+        `reach.advance_one`), future by future, without building the walkers' observations."""
+        n_actions = self.tables.shape[1]
+        k = self.params.speed
+        instants = np.arange(k + 1) if self.params.collision == "swept" else np.array([0, k])
+        wins = np.zeros(n_actions, dtype=np.int64)
+        steps = np.zeros(n_actions, dtype=np.int64)
+        survived = np.full(n_actions, horizon * len(keys), dtype=np.int64)
+        _futures_kernel(
+            state.walls[0], state.goal[0, 0], state.goal[0, 1], state.obstacles[0], keys, int(state.t[0]),
+            int(env_speed(state.speed, 0, k)), k, _COMPILED[type(self.policy)], instants, self.tables[0],
+            int(self.goals[0]), self.height, self.moves.flat(state.robot[0]), horizon, wins, steps, survived,
+        )  # fmt: skip
+        return wins, steps, survived
+
+    def _sweep(self, state, keys: np.ndarray, horizon: int):
+        """(wins, steps, survived) per action over the futures of `keys`, with the core's batched
+        calls and the obstacle policy's own `__call__` (any robot-independent behaviour)."""
+        m, (n_actions, cells) = len(keys), self.tables.shape[1:]
         futures = state.index(np.zeros(m, dtype=np.int64))  # M copies of the state ...
-        futures.key[:] = self.rng.integers(0, 2**64, size=m, dtype=np.uint64)  # ... each with its own noise
+        futures.key[:] = keys  # ... each with its own noise
         everything = (1 << n_actions) - 1
         alive = np.zeros((m, cells), dtype=np.uint16)
         alive[:, state.robot[0, 0] * self.height + state.robot[0, 1]] = everything
@@ -138,5 +179,60 @@ class HindsightPlanner(Planner):
             alive, nxt = nxt, alive
             if not running:
                 break
-        self.last_scores = Scores(wins, steps, survived, horizon)
-        return int(max(range(n_actions), key=lambda a: (wins[a], -steps[a], survived[a], -a)))
+        return wins, steps, survived
+
+
+_COMPILED = {RandomWalk: 0, Stationary: 1}  # behaviours `_futures_kernel` draws itself (exact types)
+
+
+@njit(cache=True)
+def _futures_kernel(
+    walls, gx, gy, obstacles, keys, t0, speed, k, behaviour, instants, table, goal, height, start, horizon,
+    wins, steps, survived,
+):  # fmt: skip
+    """`HindsightPlanner._sweep` for RandomWalk (behaviour 0) or Stationary (1), one future after
+    the other. Per future and layer: the walkers' sub-moves from the future's noise (what
+    `core.observe` gives the behaviour), `move_walkers`, then `advance_one` on the checked
+    `instants` of the trajectory; a future stops once none of its bits is pending (the batched
+    sweep stops when none of all futures' is: the later layers change no tally). Adds to wins,
+    steps and subtracts from survived, (A,) each."""
+    n_actions, cells = table.shape
+    n = obstacles.shape[0]
+    everything = (1 << n_actions) - 1
+    present = 0  # walkers on the grid (the noise lanes; absent ones never move)
+    for i in range(n):
+        if obstacles[i, 0] >= 0:
+            present += 1
+    pos = np.empty((n, 2), dtype=np.int64)
+    submoves = np.full((n, k), 4, dtype=np.int64)  # Stationary: always stay
+    trajectory = np.empty((k + 1, n, 2), dtype=np.int64)
+    alive = np.zeros(cells, dtype=np.uint16)
+    nxt = np.zeros(cells, dtype=np.uint16)
+    occupied = np.zeros(cells, dtype=np.bool_)
+    for f in range(keys.shape[0]):
+        for i in range(n):
+            pos[i, 0], pos[i, 1] = obstacles[i, 0], obstacles[i, 1]
+        for c in range(cells):
+            alive[c] = 0
+        alive[start] = everything
+        pending = np.int64(everything)
+        for layer in range(horizon):
+            if behaviour == 0:
+                for i in range(n):
+                    for j in range(k):
+                        submoves[i, j] = walk_move(noise_entry(keys[f], t0 + layer, present, speed, i, j))
+            move_walkers(walls, gx, gy, -1, -1, pos, submoves, True, speed, trajectory)
+            before = pending
+            hit, pending = advance_one(
+                alive, nxt, table, goal, height, trajectory, instants, layer == 0, pending, occupied
+            )
+            dead = before & ~hit & ~pending
+            for a in range(n_actions):
+                if (hit >> a) & 1:
+                    wins[a] += 1
+                    steps[a] += layer + 1
+                if (dead >> a) & 1:
+                    survived[a] -= horizon - layer  # died on step layer + 1: survived `layer` steps
+            alive, nxt = nxt, alive
+            if pending == 0:
+                break

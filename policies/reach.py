@@ -106,6 +106,51 @@ class RobotMoves:
         return distances_to(self.table, self.flat(goal)).reshape(-1, self.height)
 
 
+@njit(cache=True, inline="always")
+def advance_one(alive, nxt, table, goal, height, cells, instants, split, bits, occupied):
+    """`advance` for one sample: alive, nxt (C,) uint16; table (A, C); cells (T, K, 2) the
+    walkers' cells of this step, of which the `instants` (J,) are checked; bits: the pending
+    bits (int64); occupied: (C,) bool scratch, all False (and left so). Returns (hit, pending):
+    the bits that entered the goal, and those still undecided after the step."""
+    n = alive.shape[0]
+    one = np.int64(1)
+    for c in range(n):
+        nxt[c] = 0
+    if bits == 0:
+        return np.int64(0), np.int64(0)
+    hit = np.int64(0)
+    for c in range(n):
+        here = np.int64(alive[c]) & bits
+        if here == 0:
+            continue
+        for a in range(table.shape[0]):
+            target = table[a, c]
+            if target < 0:
+                continue
+            carried = (here & (one << a)) if split else here
+            if target == goal:
+                hit |= carried
+            else:
+                nxt[target] |= carried
+    bits &= ~hit
+    for j in instants:
+        for i in range(cells.shape[1]):
+            if cells[j, i, 0] >= 0:  # an absent walker (core.ABSENT) holds no cell
+                occupied[cells[j, i, 0] * height + cells[j, i, 1]] = True
+    live = np.int64(0)
+    for c in range(n):
+        if occupied[c]:
+            nxt[c] = 0
+        else:
+            nxt[c] &= bits
+            live |= np.int64(nxt[c])
+    for j in instants:
+        for i in range(cells.shape[1]):
+            if cells[j, i, 0] >= 0:
+                occupied[cells[j, i, 0] * height + cells[j, i, 1]] = False
+    return hit, bits & live
+
+
 @njit(cache=True)
 def advance(alive, tables, goals, layout, height, cells, split, pending, nxt, reached):
     """One robot step of the sweep for S samples; returns how many samples still have pending bits.
@@ -120,51 +165,16 @@ def advance(alive, tables, goals, layout, height, cells, split, pending, nxt, re
     reached: (S,) uint16 out, the pending bits that entered the goal in this step.
     A sample's bits leave `pending` when they reach the goal or when no cell carries them.
     """
-    samples, n = alive.shape
-    a_count = tables.shape[1]
-    occupied = np.zeros(n, dtype=np.bool_)
-    one = np.int64(1)
+    occupied = np.zeros(alive.shape[1], dtype=np.bool_)
+    instants = np.arange(cells.shape[1])
     running = 0
-    for s in range(samples):
-        reached[s] = 0
-        for c in range(n):
-            nxt[s, c] = 0
-        bits = np.int64(pending[s])  # bit arithmetic in int64, stored back as uint16
-        if bits == 0:
-            continue
-        table, goal = tables[layout[s]], goals[layout[s]]
-        hit = np.int64(0)
-        for c in range(n):
-            here = np.int64(alive[s, c]) & bits
-            if here == 0:
-                continue
-            for a in range(a_count):
-                target = table[a, c]
-                if target < 0:
-                    continue
-                carried = (here & (one << a)) if split else here
-                if target == goal:
-                    hit |= carried
-                else:
-                    nxt[s, target] |= carried
-        bits &= ~hit
-        for j in range(cells.shape[1]):
-            for i in range(cells.shape[2]):
-                if cells[s, j, i, 0] >= 0:  # an absent walker (core.ABSENT) holds no cell
-                    occupied[cells[s, j, i, 0] * height + cells[s, j, i, 1]] = True
-        live = np.int64(0)
-        for c in range(n):
-            if occupied[c]:
-                nxt[s, c] = 0
-            else:
-                nxt[s, c] &= bits
-                live |= np.int64(nxt[s, c])
-        for j in range(cells.shape[1]):
-            for i in range(cells.shape[2]):
-                if cells[s, j, i, 0] >= 0:  # an absent walker (core.ABSENT) holds no cell
-                    occupied[cells[s, j, i, 0] * height + cells[s, j, i, 1]] = False
+    for s in range(alive.shape[0]):
+        hit, bits = advance_one(
+            alive[s], nxt[s], tables[layout[s]], goals[layout[s]], height, cells[s], instants, split,
+            np.int64(pending[s]), occupied,
+        )  # fmt: skip
         reached[s] = hit
-        pending[s] = bits & live
-        if pending[s]:
+        pending[s] = bits
+        if bits:
             running += 1
     return running

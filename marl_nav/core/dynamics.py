@@ -65,8 +65,9 @@ def _copy_cells(dst, src):
 
 
 @njit(cache=True, inline="always")
-def _move_one(walls, gx, gy, bx, by, pos, submoves, active, speed, trajectory):
-    """Sub-moves (K, k) of one environment's obstacles `pos` (K, 2), in place; fills trajectory
+def move_walkers(walls, gx, gy, bx, by, pos, submoves, active, speed, trajectory):
+    """Rule (3) for one environment, compiled (the step kernels and the hindsight planner's
+    sweep inline it): sub-moves (K, k) of its obstacles `pos` (K, 2), in place; fills trajectory
     (k+1, K, 2). (bx, by) is a cell that blocks them besides the rules' (the robot's under "enter";
     (-1, -1): none). Only the first `speed` sub-moves are made (this environment's k); the cells
     stay put for the others, so sub-step k reads what sub-step `speed` reached."""
@@ -104,7 +105,7 @@ def _move_kernel(walls, goal, robot, obstacles, previous, speed, submoves, activ
     for b in range(walls.shape[0]):
         bx, by = (robot[b, 0], robot[b, 1]) if robot_blocks else (-1, -1)
         _copy_cells(previous[b], obstacles[b])
-        _move_one(
+        move_walkers(
             walls[b], goal[b, 0], goal[b, 1], bx, by, obstacles[b], submoves[b], active[b], env_speed(speed, b, k),
             trajectory[b],
         )  # fmt: skip
@@ -148,7 +149,7 @@ def _step_kernel(
         # under "enter" around the robot's new cell
         bx, by = (nx, ny) if reading == _ENTER else (-1, -1)
         _copy_cells(previous[b], obstacles[b])  # the walkers' cells at the start of this step
-        _move_one(
+        move_walkers(
             walls[b], gx, gy, bx, by, obstacles[b], submoves[b], outcome != _SUCCESS, env_speed(speed, b, k),
             trajectory[b],
         )  # fmt: skip
