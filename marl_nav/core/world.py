@@ -3,6 +3,7 @@
 from dataclasses import dataclass, field, fields
 
 import numpy as np
+from numba import njit
 
 from marl_nav.core.constants import ACTION_SETS, COLLISION_READINGS, OBSERVATIONS
 from marl_nav.core.moves import goal_distances
@@ -153,16 +154,23 @@ def assign(state: State, mask: np.ndarray, new: State) -> None:
     rows = np.flatnonzero(mask)  # once: a boolean mask is scanned again by every field's assignment
     for name in _FIELDS:
         target, value = getattr(state, name), getattr(new, name)
-        if target.ndim > 1 and target.size and target.flags.c_contiguous:
-            # each environment's row as one opaque item: numpy copies it whole instead of
-            # element by element (a boolean-masked (B, W, H) copy is ~50x slower)
-            target, value = _rows(target), _rows(np.ascontiguousarray(value, dtype=target.dtype))
-        target[rows] = value
+        value = np.ascontiguousarray(value, dtype=target.dtype)
+        regular = target.flags.c_contiguous and value.shape == (len(rows), *target.shape[1:])
+        if regular and value.nbytes >= _COMPILED_COPY:
+            # row by row in one compiled loop: ~2x numpy's fancy-index copy of whole rows
+            _copy_rows(target.reshape(len(target), -1), rows, value.reshape(len(rows), -1))
+        else:  # small copies (a call and a row view cost more), and anything irregular: numpy's rules (and errors)
+            target[rows] = value
 
 
+_COMPILED_COPY = 4096  # bytes: below, a compiled call costs more than numpy's copy
 _FIELDS = tuple(f.name for f in fields(State))
 
 
-def _rows(a: np.ndarray) -> np.ndarray:
-    """A (B, 1) view of a C-contiguous array whose items are the B rows' raw bytes."""
-    return a.reshape(len(a), -1).view(np.dtype((np.void, a.nbytes // len(a))))
+@njit(cache=True)
+def _copy_rows(target, rows, value):
+    """target[rows[r]] = value[r] for 2-D arrays of equal width."""
+    for r in range(rows.shape[0]):
+        row = rows[r]
+        for c in range(target.shape[1]):
+            target[row, c] = value[r, c]
