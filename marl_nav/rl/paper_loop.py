@@ -48,7 +48,7 @@ from marl_nav.models import BEST_MODEL, CHECKPOINT, load_model
 from marl_nav.rl import checkpoint as ckpt
 from marl_nav.rl import factories as F
 from marl_nav.rl.config import TrainConfig
-from marl_nav.rl.runlog import EpisodeLog
+from marl_nav.rl.runlog import EpisodeLog, write_summary
 from marl_nav.rl.selection import Selection, evaluate_greedy
 
 COLLISIONS = np.array([int(o) for o in core.COLLISIONS])
@@ -319,19 +319,17 @@ def _finish(lane: Lane, net: torch.nn.Module, wall: float, cpu: float) -> dict:
     best_evaluation = {}
     if cfg.eval_episodes and lane.selection.best_payload is not None:
         best_evaluation = evaluate_greedy(load_model(lane.out / BEST_MODEL), cfg)
-    rows = lane.log.rows
-    summary = {
-        "episodes": lane.counters["episode"],
-        "env_steps": lane.counters["env_steps"],
-        "updates": lane.counters["updates"],
-        "wall_seconds": round(wall, 2),  # of the lockstep process, all lanes together, until this lane ended
-        "cpu_seconds": round(cpu, 2),  # CPU time of the loop in this process until this lane ended (all lanes)
-        "success_last_100": float(np.mean([r["success"] for r in rows[-100:]])) if rows else None,
-        "evaluation": evaluation,
-        "selection": lane.selection.summary(),
-        "evaluation_best": best_evaluation,
-        "timeline": lane.timeline,
-        "loop": "lean",
-    }
-    atomic_write_bytes(lane.out / "summary.json", json.dumps(summary, indent=2).encode())
-    return summary
+    counters = lane.counters
+    counts = {"episodes": counters["episode"], "env_steps": counters["env_steps"], "updates": counters["updates"]}
+    return write_summary(
+        lane.out,
+        counts,
+        wall,  # of the lockstep process, all lanes together, until this lane ended
+        cpu,  # CPU time of the loop in this process until this lane ended (all lanes)
+        lane.log.rows,
+        evaluation=evaluation,
+        selection=lane.selection.summary(),
+        evaluation_best=best_evaluation,
+        timeline=lane.timeline,
+        loop="lean",
+    )

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -78,3 +79,18 @@ class RunningEpisodes:
                 episode_return, steps = float(self.returns[i]), int(self.steps[i])
                 self.returns[i], self.steps[i] = 0.0, 0
                 yield t, int(i), episode_return, steps, int(outcomes[i, t])
+
+
+def write_summary(out: Path, counts: dict, wall: float, cpu: float, rows: list[dict], **results) -> dict:
+    """A finished run's summary.json (written atomically), returned: `counts` (episodes, env steps,
+    updates, ...), the loop's wall-clock and CPU seconds, the last-100 training success of the
+    log `rows`, then `results` in the order given (evaluations, selection, timeline, ...)."""
+    summary = {
+        **counts,
+        "wall_seconds": round(wall, 2),
+        "cpu_seconds": round(cpu, 2),
+        "success_last_100": float(np.mean([r["success"] for r in rows[-100:]])) if rows else None,
+        **results,
+    }
+    atomic_write_bytes(Path(out) / "summary.json", json.dumps(summary, indent=2).encode())
+    return summary

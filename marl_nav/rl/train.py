@@ -17,7 +17,6 @@ and its validations), fig3_rewards.png, fig4_success.png, summary.json.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from pathlib import Path
@@ -30,7 +29,7 @@ from marl_nav.models import BEST_MODEL, load_model
 from marl_nav.rl import checkpoint as ckpt
 from marl_nav.rl import factories as F
 from marl_nav.rl.config import TrainConfig
-from marl_nav.rl.runlog import EpisodeLog, RunningEpisodes, outcome_columns
+from marl_nav.rl.runlog import EpisodeLog, RunningEpisodes, outcome_columns, write_summary
 from marl_nav.rl.selection import Selection, evaluate_greedy
 
 
@@ -212,17 +211,15 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     best_evaluation = {}
     if cfg.eval_episodes and selection.best_payload is not None:
         best_evaluation = evaluate_greedy(load_model(out / BEST_MODEL), cfg)
-    summary = {
-        "episodes": counters["episode"],
-        "env_steps": counters["env_steps"],
-        "updates": counters["updates"],
-        "wall_seconds": round(wall, 2),  # the training loop, all sessions of a resumed run
-        "cpu_seconds": round(cpu, 2),  # CPU time of the training loop in this process
-        "success_last_100": float(np.mean([r["success"] for r in log.rows[-100:]])) if log.rows else None,
-        "evaluation": evaluation,  # the final weights (model.pt)
-        "selection": selection.summary(),
-        "evaluation_best": best_evaluation,  # the selected weights (best_model.pt)
-        "timeline": timeline,
-    }
-    atomic_write_bytes(out / "summary.json", json.dumps(summary, indent=2).encode())
-    return summary
+    counts = {"episodes": counters["episode"], "env_steps": counters["env_steps"], "updates": counters["updates"]}
+    return write_summary(
+        out,
+        counts,
+        wall,  # the training loop, all sessions of a resumed run
+        cpu,  # CPU time of the training loop in this process
+        log.rows,
+        evaluation=evaluation,  # the final weights (model.pt)
+        selection=selection.summary(),
+        evaluation_best=best_evaluation,  # the selected weights (best_model.pt)
+        timeline=timeline,
+    )

@@ -22,7 +22,6 @@ selection.csv, fig3_rewards.png, fig4_success.png, summary.json, logs/ (the Torc
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from pathlib import Path
@@ -37,7 +36,7 @@ from marl_nav.models import BEST_MODEL, MODEL, atomic_torch_save
 from marl_nav.policies.ppo import PPOPlanner, load_actor, ppo_payload
 from marl_nav.rl import factories as F
 from marl_nav.rl.config import TrainConfig
-from marl_nav.rl.runlog import EpisodeLog, RunningEpisodes, outcome_columns
+from marl_nav.rl.runlog import EpisodeLog, RunningEpisodes, outcome_columns, write_summary
 from marl_nav.rl.selection import Selection, evaluate_greedy
 
 LOG_COLUMNS = ["episode", "return", "steps", "success", "collision", "timeout", "env_steps"]
@@ -152,18 +151,20 @@ def train_ppo(cfg: TrainConfig, out: str | Path, resume: bool = False, progress:
     best_evaluation = {}
     if cfg.eval_episodes and selection.best_payload is not None:
         best_evaluation = evaluate_greedy(load_actor(out / BEST_MODEL), cfg, PPOPlanner.from_network)
-    summary = {
+    counts = {
         "episodes": counters["episode"],
         "env_steps": counters["env_steps"],
         "batches": counters["batch"],
         "updates": counters["updates"],
-        "wall_seconds": round(wall, 2),
-        "cpu_seconds": round(cpu, 2),
-        "success_last_100": float(np.mean([r["success"] for r in log.rows[-100:]])) if log.rows else None,
-        "evaluation": evaluation,  # the final actor (model.pt)
-        "selection": selection.summary(),
-        "evaluation_best": best_evaluation,  # the selected actor (best_model.pt)
-        "timeline": timeline,
     }
-    atomic_write_bytes(out / "summary.json", json.dumps(summary, indent=2).encode())
-    return summary
+    return write_summary(
+        out,
+        counts,
+        wall,
+        cpu,
+        log.rows,
+        evaluation=evaluation,  # the final actor (model.pt)
+        selection=selection.summary(),
+        evaluation_best=best_evaluation,  # the selected actor (best_model.pt)
+        timeline=timeline,
+    )
