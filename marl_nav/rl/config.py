@@ -366,9 +366,9 @@ PRESETS: dict[str, dict[str, Any]] = {
         "hidden": (128, 128),
         "lr": 3e-4,
         "gamma": 0.99,
-        "max_env_steps": 200_000,
+        "max_env_steps": 1_500_000,  # docs/training.md: the 200k budget of the first release was undertrained
         "episodes": 10_000_000,
-        "select_every": 5,
+        "select_every": 25,  # batches: 15 validations of 200 episodes over the run
         # the randomized task: start and goal, 2-8 walkers and their speed 1x-6x drawn per episode
         "scenario_overrides": {"speed": [1, 6], "n_obstacles": [2, 8], "random_start_goal": True},
     },
