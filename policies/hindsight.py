@@ -40,7 +40,7 @@ It uses from the core state: the static map, the goal, its own cell, every walke
 **Speed.** For the scripted behaviours `random_walk` and `stationary` the whole step (M futures,
 up to H layers each) runs as one compiled call (`_futures_kernel`) built from the same rules
 (`core.dynamics.move_walkers`, `core.rng.noise_entry`, `obstacles.walk_move`,
-`reach.advance_one`) and skips the walkers' LiDAR, which those behaviours do not read; any other
+`reach.advance_listed`: `advance_one` over a list of the alive cells) and skips the walkers' LiDAR, which those behaviours do not read; any other
 robot-independent behaviour takes the batched path through `core.observe`, its own `__call__`
 and `core.move_obstacles` (`_sweep`). Both give the same tallies
 (tests/test_hindsight_compiled.py).
@@ -59,7 +59,7 @@ from marl_nav.core.rng import noise_entry
 from marl_nav.policies.obstacles import RandomWalk, Stationary, walk_move
 from marl_nav.policies.oracle import checked_cells, robot_independent_policy, seed_fixed_reading
 from marl_nav.policies.planner import Planner
-from marl_nav.policies.reach import RobotMoves, advance, advance_one
+from marl_nav.policies.reach import RobotMoves, advance, advance_listed
 
 _SALT = 0x48494E44  # the planner's own stream: default_rng([episode seed, _SALT])
 
@@ -131,7 +131,7 @@ class HindsightPlanner(Planner):
     def _sweep_compiled(self, state, keys: np.ndarray, horizon: int):
         """`_sweep` in one compiled call, for the scripted behaviours it knows (`_COMPILED`): the
         same rules (`core.dynamics.move_walkers`, `core.rng.noise_entry`, `walk_move`,
-        `reach.advance_one`), future by future, without building the walkers' observations."""
+        `reach.advance_listed`), future by future, without building the walkers' observations."""
         n_actions = self.tables.shape[1]
         k = self.params.speed
         instants = np.arange(k + 1) if self.params.collision == "swept" else np.array([0, k])
@@ -192,7 +192,7 @@ def _futures_kernel(
 ):  # fmt: skip
     """`HindsightPlanner._sweep` for RandomWalk (behaviour 0) or Stationary (1), one future after
     the other. Per future and layer: the walkers' sub-moves from the future's noise (what
-    `core.observe` gives the behaviour), `move_walkers`, then `advance_one` on the checked
+    `core.observe` gives the behaviour), `move_walkers`, then `advance_listed` on the checked
     `instants` of the trajectory; a future stops once none of its bits is pending (the batched
     sweep stops when none of all futures' is: the later layers change no tally). Adds to wins,
     steps and subtracts from survived, (A,) each."""
@@ -206,15 +206,16 @@ def _futures_kernel(
     pos = np.empty((n, 2), dtype=np.int64)
     submoves = np.full((n, k), 4, dtype=np.int64)  # Stationary: always stay
     trajectory = np.empty((k + 1, n, 2), dtype=np.int64)
-    alive = np.zeros(cells, dtype=np.uint16)
+    alive = np.zeros(cells, dtype=np.uint16)  # all 0 between futures: advance_listed clears what it read
     nxt = np.zeros(cells, dtype=np.uint16)
+    listed = np.empty(cells, dtype=np.int64)
+    touched = np.empty(cells, dtype=np.int64)
     occupied = np.zeros(cells, dtype=np.bool_)
     for f in range(keys.shape[0]):
         for i in range(n):
             pos[i, 0], pos[i, 1] = obstacles[i, 0], obstacles[i, 1]
-        for c in range(cells):
-            alive[c] = 0
         alive[start] = everything
+        listed[0], count = start, 1
         pending = np.int64(everything)
         for layer in range(horizon):
             if behaviour == 0:
@@ -223,9 +224,10 @@ def _futures_kernel(
                         submoves[i, j] = walk_move(noise_entry(keys[f], t0 + layer, present, speed, i, j))
             move_walkers(walls, gx, gy, -1, -1, pos, submoves, True, speed, trajectory)
             before = pending
-            hit, pending = advance_one(
-                alive, nxt, table, goal, height, trajectory, instants, layer == 0, pending, occupied
-            )
+            hit, pending, count = advance_listed(
+                alive, listed, count, nxt, touched, table, goal, height, trajectory, instants, layer == 0, pending,
+                occupied,
+            )  # fmt: skip
             dead = before & ~hit & ~pending
             for a in range(n_actions):
                 if (hit >> a) & 1:
@@ -234,5 +236,8 @@ def _futures_kernel(
                 if (dead >> a) & 1:
                     survived[a] -= horizon - layer  # died on step layer + 1: survived `layer` steps
             alive, nxt = nxt, alive
+            listed, touched = touched, listed
             if pending == 0:
                 break
+        for r in range(count):  # a future ended with cells alive: clear them for the next one
+            alive[listed[r]] = 0

@@ -151,6 +151,59 @@ def advance_one(alive, nxt, table, goal, height, cells, instants, split, bits, o
     return hit, bits & live
 
 
+@njit(cache=True, inline="always")
+def advance_listed(alive, listed, count, nxt, touched, table, goal, height, cells, instants, split, bits, occupied):
+    """`advance_one` on the cells listed as alive: `listed[:count]` holds every cell whose bits in
+    `alive` are non-zero (the others are 0), so the step visits those and their targets instead of
+    every cell of the grid. `nxt` comes in all 0; on return it holds the next layer, its non-zero
+    cells listed in `touched[:returned count]`, and `alive` is all 0 again (ready to be the next
+    `nxt`). Returns (hit, pending, next count); the same layers as `advance_one`
+    (tests/test_hindsight_compiled.py compares the two sweeps step by step)."""
+    one = np.int64(1)
+    n_touched = 0
+    hit = np.int64(0)
+    for r in range(count):
+        c = listed[r]
+        here = np.int64(alive[c]) & bits
+        alive[c] = 0
+        if here == 0:
+            continue
+        for a in range(table.shape[0]):
+            target = table[a, c]
+            if target < 0:
+                continue
+            carried = (here & (one << a)) if split else here
+            if carried == 0:
+                continue
+            if target == goal:
+                hit |= carried
+            else:
+                if nxt[target] == 0:
+                    touched[n_touched] = target
+                    n_touched += 1
+                nxt[target] |= carried
+    bits &= ~hit
+    for j in instants:
+        for i in range(cells.shape[1]):
+            if cells[j, i, 0] >= 0:  # an absent walker (core.ABSENT) holds no cell
+                occupied[cells[j, i, 0] * height + cells[j, i, 1]] = True
+    live = np.int64(0)
+    kept = 0
+    for r in range(n_touched):
+        c = touched[r]
+        value = 0 if occupied[c] else np.int64(nxt[c]) & bits
+        nxt[c] = value
+        if value:
+            live |= value
+            touched[kept] = c
+            kept += 1
+    for j in instants:
+        for i in range(cells.shape[1]):
+            if cells[j, i, 0] >= 0:
+                occupied[cells[j, i, 0] * height + cells[j, i, 1]] = False
+    return hit, bits & live, kept
+
+
 @njit(cache=True)
 def advance(alive, tables, goals, layout, height, cells, split, pending, nxt, reached):
     """One robot step of the sweep for S samples; returns how many samples still have pending bits.
