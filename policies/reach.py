@@ -107,6 +107,16 @@ class RobotMoves:
 
 
 @njit(cache=True, inline="always")
+def _mark_walkers(occupied, cells, instants, height, value):
+    """Set `occupied` (flat cells) to `value` at every walker's cell of the checked `instants`;
+    an absent walker (core.ABSENT) holds no cell."""
+    for j in instants:
+        for i in range(cells.shape[1]):
+            if cells[j, i, 0] >= 0:
+                occupied[cells[j, i, 0] * height + cells[j, i, 1]] = value
+
+
+@njit(cache=True, inline="always")
 def advance_one(alive, nxt, table, goal, height, cells, instants, split, bits, occupied):
     """`advance` for one sample: alive, nxt (C,) uint16; table (A, C); cells (T, K, 2) the
     walkers' cells of this step, of which the `instants` (J,) are checked; bits: the pending
@@ -133,10 +143,7 @@ def advance_one(alive, nxt, table, goal, height, cells, instants, split, bits, o
             else:
                 nxt[target] |= carried
     bits &= ~hit
-    for j in instants:
-        for i in range(cells.shape[1]):
-            if cells[j, i, 0] >= 0:  # an absent walker (core.ABSENT) holds no cell
-                occupied[cells[j, i, 0] * height + cells[j, i, 1]] = True
+    _mark_walkers(occupied, cells, instants, height, True)
     live = np.int64(0)
     for c in range(n):
         if occupied[c]:
@@ -144,10 +151,7 @@ def advance_one(alive, nxt, table, goal, height, cells, instants, split, bits, o
         else:
             nxt[c] &= bits
             live |= np.int64(nxt[c])
-    for j in instants:
-        for i in range(cells.shape[1]):
-            if cells[j, i, 0] >= 0:
-                occupied[cells[j, i, 0] * height + cells[j, i, 1]] = False
+    _mark_walkers(occupied, cells, instants, height, False)
     return hit, bits & live
 
 
@@ -183,10 +187,7 @@ def advance_listed(alive, listed, count, nxt, touched, table, goal, height, cell
                     n_touched += 1
                 nxt[target] |= carried
     bits &= ~hit
-    for j in instants:
-        for i in range(cells.shape[1]):
-            if cells[j, i, 0] >= 0:  # an absent walker (core.ABSENT) holds no cell
-                occupied[cells[j, i, 0] * height + cells[j, i, 1]] = True
+    _mark_walkers(occupied, cells, instants, height, True)
     live = np.int64(0)
     kept = 0
     for r in range(n_touched):
@@ -197,10 +198,7 @@ def advance_listed(alive, listed, count, nxt, touched, table, goal, height, cell
             live |= value
             touched[kept] = c
             kept += 1
-    for j in instants:
-        for i in range(cells.shape[1]):
-            if cells[j, i, 0] >= 0:
-                occupied[cells[j, i, 0] * height + cells[j, i, 1]] = False
+    _mark_walkers(occupied, cells, instants, height, False)
     return hit, bits & live, kept
 
 
