@@ -17,6 +17,7 @@ from marl_nav.policies.ppo import PPOPlanner
 
 planner = PPOPlanner()                 # the shipped run
 planner = PPOPlanner("runs/ppo-s0")    # a run directory: its best_model.pt, else model.pt
+planner = PPOPlanner(shield=True)      # vetoed by the one-step shield (marl_nav.policies.shield)
 actions = planner.act_batch(observations)  # (B, D) flat local observations -> (B,) int64
 ```
 """
@@ -32,6 +33,7 @@ from torch import nn
 
 from marl_nav.policies.planner import Planner
 from marl_nav.policies.robust import LearnedLayout
+from marl_nav.policies.shield import mask_logits, risk_levels
 from marl_nav.threads import single_threaded_torch
 
 CHECKPOINT_DIR = Path(str(resources.files("marl_nav.policies") / "checkpoints"))  # package data
@@ -61,9 +63,11 @@ class PolicyNet(nn.Module):
     are free: window (..., C, S, S), features (..., F) -> (..., out).
     """
 
-    def __init__(self, layout: dict, out: int, hidden=(256, 256), network: str = "mlp", cnn_channels=(16, 32)):
+    def __init__(
+        self, layout: dict, out: int, hidden=(256, 256), network: str = "mlp", cnn_channels=(16, 32), shield=False
+    ):
         super().__init__()
-        self.layout, self.network = dict(layout), network
+        self.layout, self.network, self.shield = dict(layout), network, bool(shield)
         self.hidden, self.cnn_channels, self.out = tuple(hidden), tuple(cnn_channels), out
         c, side, f = len(layout["channels"]), 2 * layout["window_radius"] + 1, len(layout["features"])
         self.side = side
@@ -94,13 +98,32 @@ class PolicyNet(nn.Module):
         else:
             x = self.conv(window.reshape(-1, *window.shape[-3:])).reshape(*lead, -1)
             x = torch.cat([x, features], -1)
-        return self.mlp(x)
+        logits = self.mlp(x)
+        if self.shield:
+            logits = mask_logits(logits, self.risk(window, features))
+        return logits
 
-    def forward_flat(self, obs: torch.Tensor) -> torch.Tensor:
-        """The same from flat observations (..., D), split as `marl_nav.core.split_local` does."""
+    def risk(self, window: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
+        """The shield's risk of each action (..., n) (`marl_nav.policies.shield.risk_levels`)."""
+        from marl_nav.core import action_deltas
+
+        lead, names = features.shape[:-1], list(self.layout["features"])
+        if "speed" in names:
+            k = torch.round(features[..., names.index("speed")] * 16).to(torch.int64).reshape(-1)
+        else:
+            k = 1
+        risk = risk_levels(window.reshape(-1, *window.shape[-3:]), k, action_deltas(self.layout["actions"]))
+        return risk.reshape(*lead, -1)
+
+    def split(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Flat observations (..., D) -> window (..., C, S, S), features (..., F), as `marl_nav.core.split_local`."""
         cells = len(self.layout["channels"]) * self.side**2
         window = obs[..., :cells].reshape(*obs.shape[:-1], len(self.layout["channels"]), self.side, self.side)
-        return self(window, obs[..., cells:])
+        return window, obs[..., cells:]
+
+    def forward_flat(self, obs: torch.Tensor) -> torch.Tensor:
+        """The same from flat observations (..., D)."""
+        return self(*self.split(obs))
 
 
 def ppo_payload(actor: PolicyNet, **extra) -> dict:
@@ -112,6 +135,7 @@ def ppo_payload(actor: PolicyNet, **extra) -> dict:
         "network": actor.network,
         "hidden": list(actor.hidden),
         "cnn_channels": list(actor.cnn_channels),
+        "shield": actor.shield,
         "n_actions": actor.out,
         "state_dict": {k: v.detach().clone() for k, v in actor.state_dict().items()},
         **extra,
@@ -128,7 +152,9 @@ def load_actor(path: str | Path) -> PolicyNet:
         raise CheckpointError(f"{path}: not a {PPO_FORMAT} file (format {obj.get('format')!r})")
     if obj.get("version") != PPO_VERSION:
         raise CheckpointError(f"{path}: version {obj.get('version')!r} is not supported; allowed: {PPO_VERSION}")
-    net = PolicyNet(obj["layout"], obj["n_actions"], obj["hidden"], obj["network"], obj["cnn_channels"])
+    net = PolicyNet(
+        obj["layout"], obj["n_actions"], obj["hidden"], obj["network"], obj["cnn_channels"], obj.get("shield", False)
+    )
     try:
         net.load_state_dict(obj["state_dict"])
     except RuntimeError as err:
@@ -141,17 +167,20 @@ class PPOPlanner(LearnedLayout, Planner):
 
     name = "ppo"
 
-    def __init__(self, checkpoint: str | Path | None = None):
+    def __init__(self, checkpoint: str | Path | None = None, shield: bool = False):
         from marl_nav.models import model_file
 
+        if not isinstance(shield, bool):
+            raise ValueError(f"ppo planner: shield must be True or False, got {shield!r}")
         self.checkpoint = model_file(checkpoint if checkpoint is not None else DEFAULT_CHECKPOINT)
         self.net = load_actor(self.checkpoint)
+        self.shield = shield
 
     @classmethod
-    def from_network(cls, net: PolicyNet) -> PPOPlanner:
+    def from_network(cls, net: PolicyNet, shield: bool = False) -> PPOPlanner:
         """A planner around an in-memory actor (e.g. during training)."""
         planner = cls.__new__(cls)
-        planner.checkpoint, planner.net = None, net
+        planner.checkpoint, planner.net, planner.shield = None, net, shield
         return planner
 
     @property
@@ -183,6 +212,9 @@ class PPOPlanner(LearnedLayout, Planner):
             )
         with torch.no_grad(), single_threaded_torch():
             logits = self.net.forward_flat(torch.from_numpy(obs.reshape(-1, width)))
+        if self.shield and not self.net.shield:  # a shielded actor has masked its logits already
+            window, features = self.net.split(torch.from_numpy(obs.reshape(-1, width)))
+            logits = mask_logits(logits, self.net.risk(window, features))
         return logits.argmax(-1).numpy().astype(np.int64)
 
     def act(self, observation: np.ndarray, state=None) -> int:

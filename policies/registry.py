@@ -57,10 +57,10 @@ def _robust(checkpoint: str | None = None) -> Planner:
 PLANNERS["robust"] = _robust
 
 
-def _ppo(checkpoint: str | None = None) -> Planner:
+def _ppo(checkpoint: str | None = None, shield: bool = False) -> Planner:
     from marl_nav.policies.ppo import PPOPlanner  # torch only when asked for
 
-    return PPOPlanner(checkpoint)
+    return PPOPlanner(checkpoint, shield)
 
 
 PLANNERS["ppo"] = _ppo

@@ -155,6 +155,11 @@ class TrainConfig(JsonConfig):
         " (then an MLP with the features)",
     )
     cnn_channels: tuple[int, ...] = _param((16, 32), "PPO with --network cnn: channels of the 3x3 conv layers")
+    shield: bool = _param(
+        False,
+        "PPO: the actor plays under the one-step safety shield (marl_nav.policies.shield: moves a seen walker can"
+        " spoil are vetoed when a safer one exists), in training and when played; needs --observation local",
+    )
     rollout_steps: int = _param(128, "PPO: steps of every env per collected batch (a batch is num_envs x this)")
     epochs: int = _param(4, "PPO: passes over each batch")
     minibatch_size: int = _param(512, "PPO: env steps per gradient step")
@@ -247,6 +252,10 @@ class TrainConfig(JsonConfig):
             "loop": (self.loop in LOOPS, ", ".join(LOOPS)),
             "logger": (self.logger in LOGGERS, ", ".join(LOGGERS)),
         }
+        checks["shield"] = (
+            not self.shield or (self.algorithm == "ppo" and self.observation == "local"),
+            "false, or true with --algorithm ppo and --observation local",
+        )
         if self.algorithm == "ppo":  # PPO's own requirements: its loop, a budget, the local window for a CNN
             checks |= {
                 "loop": (self.loop == "collector", "collector (PPO runs on TorchRL's Collector)"),

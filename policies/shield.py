@@ -1,0 +1,99 @@
+"""A one-step safety shield for learned policies over the local observation.
+
+A learned policy that fails mostly by running into walkers (docs/results.md, the ppo preset) can
+be given a filter that vetoes, from what the robot senses now, the moves a walker can spoil before
+the robot's next decision: the "shielded RL" layout, where the policy proposes and a hand-written
+rule disposes. It reads only the local window (docs/env-spec.md section 10) and the speed feature
+(k; without `observe_speed` it assumes k = 1), never the state. `PolicyNet(..., shield=True)`
+(`marl-nav train --algorithm ppo --shield`) trains the actor under it; `PPOPlanner(shield=True)`
+(`--planner-arg ppo:shield=True`) applies it to any PPO actor at play time.
+
+Each action's target cell (the robot's own cell for wait) gets a risk:
+
+| risk | when |
+|---|---|
+| 1000 (`BLOCKED`) | the target is a static cell or off the grid: a certain static collision |
+| 100 (`OCCUPIED`) | a walker stands on the target now: walking into it is a certain collision |
+| n >= 1 | a walker can reach the target in this step (within k moves through the window's free cells, other walkers ignored); n = how many walkers stand within k moves (Manhattan) of it |
+| 0 | no walker in the window can reach it |
+
+Only the actions of the lowest risk present stay allowed; the policy's best allowed action is
+played (`shielded_argmax`), or, for a stochastic actor, its disallowed logits are pushed to
+`-1e9` (`mask_logits`). The shield changes a decision only when a safer action exists. A walker
+outside the window is not seen (at k > R one out of sight can still reach the robot).
+
+Worked example (R = 1, 5 actions 0 right, 1 left, 2 up, 3 down, 4 wait; k = 1): a wall left of the
+robot and a walker up-right of it, at window [2, 2]. Right (window [2, 1]) and up ([1, 2]) are next
+to the walker: risk 1; left is the wall: 1000; down and wait: 0. A policy preferring right plays
+its best of down and wait (tests/test_shield.py).
+
+```python
+from marl_nav.policies.shield import risk_levels, shielded_argmax
+
+risk = risk_levels(window, k, deltas)    # window (B, C, S, S), k (B,), deltas (n, 2) -> (B, n)
+actions = shielded_argmax(logits, risk)  # (B,) the best action of the lowest risk
+```
+"""
+
+from __future__ import annotations
+
+import torch
+
+STATIC, WALKERS = 0, 1  # channel order of the local window (marl_nav.core.LOCAL_CHANNELS)
+BLOCKED, OCCUPIED = 1000, 100  # the risk of a static target, of a target a walker stands on
+MASKED = -1e9  # the logit of a disallowed action (finite: entropies stay defined)
+
+
+def reach_steps(window: torch.Tensor, k_max: int) -> torch.Tensor:
+    """(B, S, S) int64: in how many moves (0..k_max) some walker seen in the window can stand on each
+    cell, moving through the window's free cells (4-neighbour moves, other walkers ignored);
+    k_max + 1 where none can."""
+    free = window[:, STATIC] < 0.5
+    reached = window[:, WALKERS] > 0.5
+    steps = torch.where(reached, 0, k_max + 1)
+    for step in range(1, k_max + 1):
+        grown = reached.clone()
+        grown[:, 1:] |= reached[:, :-1]
+        grown[:, :-1] |= reached[:, 1:]
+        grown[:, :, 1:] |= reached[:, :, :-1]
+        grown[:, :, :-1] |= reached[:, :, 1:]
+        grown &= free
+        steps = torch.where(grown & ~reached, step, steps)
+        reached = grown
+    return steps
+
+
+def risk_levels(window: torch.Tensor, k, deltas) -> torch.Tensor:
+    """(B, n) int64 risks (table above) of the n actions `deltas` (n, 2) for windows (B, C, S, S) at speeds k (B,) or one int."""
+    window = torch.as_tensor(window)
+    b, side = window.shape[0], window.shape[-1]
+    r = side // 2
+    k = torch.as_tensor(k, dtype=torch.int64).expand(b)
+    steps = reach_steps(window, int(k.max()) if b else 0)
+    walkers = window[:, WALKERS] > 0.5
+    grid = torch.arange(side)
+    risk = torch.zeros((b, len(deltas)), dtype=torch.int64)
+    for a, (dx, dy) in enumerate(torch.as_tensor(deltas, dtype=torch.int64).tolist()):
+        tx, ty = r + dx, r + dy
+        dist = (grid - tx).abs()[:, None] + (grid - ty).abs()[None, :]  # (S, S) moves from the target
+        near = (walkers & (dist[None] <= k[:, None, None])).sum(dim=(1, 2))  # walkers within k moves
+        reach = steps[:, tx, ty]
+        level = torch.where(reach <= k, near.clamp(min=1), 0)
+        level = torch.where(reach == 0, OCCUPIED, level)
+        risk[:, a] = torch.where(window[:, STATIC, tx, ty] > 0.5, BLOCKED, level)
+    return risk
+
+
+def allowed(risk: torch.Tensor) -> torch.Tensor:
+    """(B, n) bool: the actions of the lowest risk present."""
+    return risk == risk.min(dim=-1, keepdim=True).values
+
+
+def mask_logits(logits: torch.Tensor, risk: torch.Tensor) -> torch.Tensor:
+    """The logits with every disallowed action's set to `MASKED`."""
+    return torch.where(allowed(risk), logits, torch.full_like(logits, MASKED))
+
+
+def shielded_argmax(logits: torch.Tensor, risk: torch.Tensor) -> torch.Tensor:
+    """(B,) int64: the highest-logit action among the allowed ones (ties: lowest action)."""
+    return mask_logits(logits, risk).argmax(dim=-1)
