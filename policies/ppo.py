@@ -108,10 +108,9 @@ class PolicyNet(nn.Module):
         from marl_nav.core import action_deltas
 
         lead, names = features.shape[:-1], list(self.layout["features"])
+        k = 1  # without observe_speed the shield assumes 1x
         if "speed" in names:
             k = torch.round(features[..., names.index("speed")] * 16).to(torch.int64).reshape(-1)
-        else:
-            k = 1
         risk = risk_levels(window.reshape(-1, *window.shape[-3:]), k, action_deltas(self.layout["actions"]))
         return risk.reshape(*lead, -1)
 

@@ -111,6 +111,21 @@ def test_cnn_specs_and_rollout(room):
     assert torch.equal(net.forward_flat(flat), net(data[F.WINDOW][:, 0], data[F.FEATURES][:, 0]))
 
 
+def test_shielded_actor_samples_only_allowed_actions(room):
+    from marl_nav.policies.shield import allowed
+
+    cfg = tiny(room, shield=True)
+    env = F.make_env(cfg, seed=0)
+    actor, critic = F.make_robot_actor_critic(cfg, env)
+    policy = TensorDictSequential(actor, critic, obstacle_module("random_walk", "obstacle"))
+    data = env.rollout(20, policy, break_when_any_done=False)
+    net = actor.module[0].module
+    ok = allowed(net.risk(data[F.WINDOW], data[F.FEATURES]))  # [16, 20, 1, 5]
+    taken = data[F.ACTION].unsqueeze(-1)
+    assert net.shield and torch.gather(ok, -1, taken).all()
+    assert (~ok).any(), "no action was ever vetoed: the rollout does not test the mask"
+
+
 def test_config_refusals(room):
     with pytest.raises(ValueError, match="'loop' = 'lean' is invalid"):
         tiny(room, loop="lean")
@@ -118,6 +133,8 @@ def test_config_refusals(room):
         tiny(room, network="cnn", observation="paper")
     with pytest.raises(ValueError, match="'minibatch_size' = 1000 is invalid"):
         tiny(room, minibatch_size=1000)
+    with pytest.raises(ValueError, match="'shield' = True is invalid; allowed: false, or true with --algorithm ppo"):
+        tiny(room, shield=True, observation="paper", network="mlp")
 
 
 def test_shipped_checkpoint_loads_with_its_layout():
