@@ -60,14 +60,30 @@ class PolicyNet(nn.Module):
     `network="mlp"`: an MLP over the flat observation (the window flattened channel-major, then the
     features: the order of the env's flat observation). `network="cnn"`: 3x3 convolutions (padding
     1, ReLU) over the window, flattened and joined with the features, then the MLP. Leading dims
-    are free: window (..., C, S, S), features (..., F) -> (..., out).
+    are free: window (..., C, S, S), features (..., F) -> (..., out). `shield=True` (an actor only)
+    sets the logits of the actions the one-step shield vetoes to -1e9 (`marl_nav.policies.shield`).
+    `blind` names window channels the network never reads (they enter as zeros; the shield still
+    sees them): an ablation of what the robot senses.
     """
 
     def __init__(
-        self, layout: dict, out: int, hidden=(256, 256), network: str = "mlp", cnn_channels=(16, 32), shield=False
+        self,
+        layout: dict,
+        out: int,
+        hidden=(256, 256),
+        network: str = "mlp",
+        cnn_channels=(16, 32),
+        shield=False,
+        blind=(),
     ):
         super().__init__()
         self.layout, self.network, self.shield = dict(layout), network, bool(shield)
+        unknown = sorted(set(blind) - set(layout["channels"]))
+        if unknown:
+            raise ValueError(f"blind channels {unknown}: not in the window; allowed: {', '.join(layout['channels'])}")
+        self.blind = tuple(name for name in layout["channels"] if name in set(blind))
+        keep = torch.tensor([0.0 if name in self.blind else 1.0 for name in layout["channels"]])
+        self.register_buffer("keep", keep[:, None, None], persistent=False)
         self.hidden, self.cnn_channels, self.out = tuple(hidden), tuple(cnn_channels), out
         c, side, f = len(layout["channels"]), 2 * layout["window_radius"] + 1, len(layout["features"])
         self.side = side
@@ -93,10 +109,11 @@ class PolicyNet(nn.Module):
 
     def forward(self, window: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
         lead = features.shape[:-1]
+        seen = window * self.keep if self.blind else window
         if self.conv is None:
-            x = torch.cat([window.reshape(*lead, -1), features], -1)
+            x = torch.cat([seen.reshape(*lead, -1), features], -1)
         else:
-            x = self.conv(window.reshape(-1, *window.shape[-3:])).reshape(*lead, -1)
+            x = self.conv(seen.reshape(-1, *seen.shape[-3:])).reshape(*lead, -1)
             x = torch.cat([x, features], -1)
         logits = self.mlp(x)
         if self.shield:
@@ -135,6 +152,7 @@ def ppo_payload(actor: PolicyNet, **extra) -> dict:
         "hidden": list(actor.hidden),
         "cnn_channels": list(actor.cnn_channels),
         "shield": actor.shield,
+        "blind": list(actor.blind),
         "n_actions": actor.out,
         "state_dict": {k: v.detach().clone() for k, v in actor.state_dict().items()},
         **extra,
@@ -152,8 +170,9 @@ def load_actor(path: str | Path) -> PolicyNet:
     if obj.get("version") != PPO_VERSION:
         raise CheckpointError(f"{path}: version {obj.get('version')!r} is not supported; allowed: {PPO_VERSION}")
     net = PolicyNet(
-        obj["layout"], obj["n_actions"], obj["hidden"], obj["network"], obj["cnn_channels"], obj.get("shield", False)
-    )
+        obj["layout"], obj["n_actions"], obj["hidden"], obj["network"], obj["cnn_channels"], obj.get("shield", False),
+        obj.get("blind", ()),
+    )  # fmt: skip
     try:
         net.load_state_dict(obj["state_dict"])
     except RuntimeError as err:

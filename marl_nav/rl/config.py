@@ -35,6 +35,7 @@ TARGETS = ("none", "hard", "soft")
 LOOPS = ("lean", "collector")
 LOGGERS = ("csv", "tensorboard", "wandb", "none")
 ALGORITHMS = ("dqn", "ppo")
+CHANNELS = ("static", "walkers", "walkers_before", "goal_field")  # marl_nav.core.LOCAL_CHANNELS
 NETWORKS = ("mlp", "cnn")
 
 
@@ -160,6 +161,11 @@ class TrainConfig(JsonConfig):
         "PPO: the actor plays under the one-step safety shield (marl_nav.policies.shield: moves a seen walker can"
         " spoil are vetoed when a safer one exists), in training and when played; needs --observation local",
     )
+    blind_channels: tuple[str, ...] = _param(
+        (),
+        "PPO: local-window channels the actor and critic never read (zeroed; e.g. walkers_before): an ablation of"
+        " the sensing (the shield still sees them)",
+    )
     rollout_steps: int = _param(128, "PPO: steps of every env per collected batch (a batch is num_envs x this)")
     epochs: int = _param(4, "PPO: passes over each batch")
     minibatch_size: int = _param(512, "PPO: env steps per gradient step")
@@ -255,6 +261,11 @@ class TrainConfig(JsonConfig):
         checks["shield"] = (
             not self.shield or (self.algorithm == "ppo" and self.observation == "local"),
             "false, or true with --algorithm ppo and --observation local",
+        )
+        checks["blind_channels"] = (
+            not self.blind_channels
+            or (self.algorithm == "ppo" and self.observation == "local" and set(self.blind_channels) <= set(CHANNELS)),
+            f"none, or with --algorithm ppo and --observation local some of {', '.join(CHANNELS)}",
         )
         if self.algorithm == "ppo":  # PPO's own requirements: its loop, a budget, the local window for a CNN
             checks |= {

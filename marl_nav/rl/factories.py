@@ -493,7 +493,7 @@ def make_robot_actor_critic(cfg: TrainConfig, env):
 
     layout = observation_layout(env.params)
     n_actions = env.full_action_spec[ACTION].space.n
-    net = PolicyNet(layout, n_actions, cfg.hidden, cfg.network, cfg.cnn_channels, shield=cfg.shield)
+    net = PolicyNet(layout, n_actions, cfg.hidden, cfg.network, cfg.cnn_channels, cfg.shield, cfg.blind_channels)
     actor = ProbabilisticActor(
         TensorDictModule(net, in_keys=[WINDOW, FEATURES], out_keys=[LOGITS]),
         in_keys={"logits": LOGITS},
@@ -503,7 +503,7 @@ def make_robot_actor_critic(cfg: TrainConfig, env):
         return_log_prob=True,
         log_prob_key=LOG_PROB,
     )
-    value = PolicyNet(layout, 1, cfg.hidden, cfg.network, cfg.cnn_channels)
+    value = PolicyNet(layout, 1, cfg.hidden, cfg.network, cfg.cnn_channels, blind=cfg.blind_channels)
     critic = ValueOperator(value, in_keys=[WINDOW, FEATURES], out_keys=[STATE_VALUE])
     return actor, critic
 

@@ -135,6 +135,29 @@ def test_config_refusals(room):
         tiny(room, minibatch_size=1000)
     with pytest.raises(ValueError, match="'shield' = True is invalid; allowed: false, or true with --algorithm ppo"):
         tiny(room, shield=True, observation="paper", network="mlp")
+    with pytest.raises(ValueError, match="'blind_channels' = .'motion',. is invalid; allowed: none, or with"):
+        tiny(room, blind_channels=("motion",))
+
+
+def test_blind_channels_are_not_read(room, tmp_path):
+    from marl_nav.core import LOCAL_CHANNELS
+    from marl_nav.policies.ppo import load_actor, ppo_payload
+    from marl_nav.rl.config import CHANNELS
+
+    assert CHANNELS == LOCAL_CHANNELS
+    cfg = tiny(room, blind_channels=("walkers_before",))
+    actor, critic = F.make_robot_actor_critic(cfg, F.make_env(cfg, seed=0))
+    net, value = actor.module[0].module, critic.module
+    channels, side = net.layout["channels"], net.side
+    window, features = torch.rand(8, len(channels), side, side), torch.rand(8, len(net.layout["features"]))
+    other = window.clone()
+    other[:, channels.index("walkers_before")] = torch.rand(8, side, side)  # another motion layer
+    assert torch.equal(net(window, features), net(other, features))
+    assert torch.equal(value(window, features), value(other, features))
+    other[:, channels.index("walkers")] = torch.rand(8, side, side)  # the walkers now are read
+    assert not torch.equal(net(window, features), net(other, features))
+    torch.save(ppo_payload(net), tmp_path / "model.pt")
+    assert load_actor(tmp_path / "model.pt").blind == ("walkers_before",)
 
 
 def test_shipped_checkpoint_loads_with_its_layout():
