@@ -457,10 +457,10 @@ def add_config_arguments(
             parser.add_argument(_flag(f.name), action=argparse.BooleanOptionalAction, default=None, help=help_text)
         elif isinstance(default, dict):
             parser.add_argument(_flag(f.name), nargs="+", default=None, metavar="KEY=VALUE", help=help_text)
-        elif isinstance(default, tuple):
-            kind = type(default[0])
+        elif isinstance(default, tuple):  # an empty default (none) takes names, and none at all
+            kind, nargs = (type(default[0]), "+") if default else (str, "*")
             parser.add_argument(
-                _flag(f.name), type=kind, nargs="+", default=None, metavar=f.name.upper(), help=help_text
+                _flag(f.name), type=kind, nargs=nargs, default=None, metavar=f.name.upper(), help=help_text
             )
         else:
             parser.add_argument(
