@@ -65,6 +65,15 @@ def _ppo(checkpoint: str | None = None, shield: bool = False) -> Planner:
 
 PLANNERS["ppo"] = _ppo
 
+
+def _descent(radius: int = 3, shield: bool = True) -> Planner:
+    from marl_nav.policies.descent import DescentPlanner  # its shield needs torch
+
+    return DescentPlanner(radius, shield)
+
+
+PLANNERS["descent"] = _descent
+
 # Learned planners and their shipped run folders (policies/checkpoints/<folder>): `reproduce`
 # evaluates every one whose folder is shipped. A learned planner that reads another observation
 # than the scenario's default says which in its `scenario_overrides` (observation layout and
