@@ -67,6 +67,9 @@ class ObstacleConfig(JsonConfig):
     )
     robot_preset: str = _param("improved", "preset of the robot's training in a round (marl-nav train --preset)")
     robot_episodes: int = _param(3000, "training episodes of the robot in each round")
+    robot_max_env_steps: int = _param(
+        0, "env-step budget of the robot in each round (0: its preset's max_env_steps; the first bound reached ends it)"
+    )
     robot_mix: str = _param(
         "random_walk",
         "the walkers the robot meets in a round besides the learned ones: each episode draws one of"
@@ -103,6 +106,7 @@ class ObstacleConfig(JsonConfig):
             "logger": (self.logger in LOGGERS, ", ".join(LOGGERS)),
             "rounds": (self.rounds >= 1, ">= 1"),
             "robot_episodes": (self.robot_episodes >= 1, ">= 1"),
+            "robot_max_env_steps": (self.robot_max_env_steps >= 0, ">= 0 (0: the robot preset's budget)"),
         }
         self.refuse_invalid(checks)
 

@@ -118,6 +118,7 @@ def test_independent_parameters_and_a_local_critic_train(walkers, tmp_path):
 def test_rounds_keep_every_rounds_checkpoints(walkers, tmp_path, monkeypatch):
     monkeypatch.setitem(PRESETS, "improved", dict(PRESETS["improved"], compile=False, learning_starts=64))
     cfg = tiny(walkers, robot="random", frames=16 * 32 * 2, eval_episodes=20, rounds=2, robot_episodes=40)
+    cfg = replace(cfg, robot_max_env_steps=5000)
     rounds = alternate(cfg, tmp_path, progress=False)
     for r in (1, 2):
         assert (tmp_path / f"round-{r}" / "obstacles" / "obstacles.pt").is_file()
@@ -125,6 +126,7 @@ def test_rounds_keep_every_rounds_checkpoints(walkers, tmp_path, monkeypatch):
     # round 2's obstacles trained against round 1's robot; its robot met both learned policies
     assert json.loads((tmp_path / "round-2" / "obstacles" / "config.json").read_text())["robot"] == "dqn"
     robot_cfg = json.loads((tmp_path / "round-2" / "robot" / "config.json").read_text())
+    assert robot_cfg["max_env_steps"] == 5000 and robot_cfg["episodes"] == 40  # the round's robot budget
     assert robot_cfg["obstacle_policy"] == (
         f"mix:random_walk,{tmp_path}/round-1/obstacles/obstacles.pt,{tmp_path}/round-2/obstacles/obstacles.pt"
     )
