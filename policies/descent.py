@@ -24,10 +24,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from marl_nav.core.constants import LOCAL_CHANNELS as CHANNELS  # it reads all four, and all features
+from marl_nav.core.constants import LOCAL_FEATURES as FEATURES
 from marl_nav.policies.planner import Planner
-
-CHANNELS = ("static", "walkers", "walkers_before", "goal_field")  # the layout it reads (marl_nav.core)
-FEATURES = ("goal_dx", "goal_dy", "x", "y", "speed")
 
 
 class DescentPlanner(Planner):
@@ -66,18 +65,17 @@ class DescentPlanner(Planner):
         import torch
 
         from marl_nav.core import action_deltas
-        from marl_nav.policies.shield import risk_levels, shielded_argmax
+        from marl_nav.policies.shield import features_risk, shielded_argmax
 
         side = 2 * self.radius + 1
         cells = len(CHANNELS) * side * side
-        obs = np.asarray(observations, dtype=np.float32).reshape(-1, cells + len(FEATURES))
-        window = torch.from_numpy(obs[:, :cells].reshape(-1, len(CHANNELS), side, side))
-        deltas = action_deltas(5)
+        obs = torch.from_numpy(np.asarray(observations, dtype=np.float32).reshape(-1, cells + len(FEATURES)))
+        window, features = obs[:, :cells].reshape(-1, len(CHANNELS), side, side), obs[:, cells:]
         field = window[:, CHANNELS.index("goal_field")]
-        logits = torch.stack([-field[:, self.radius + dx, self.radius + dy] for dx, dy in deltas.tolist()], -1)
+        deltas = action_deltas(5).tolist()
+        logits = torch.stack([-field[:, self.radius + dx, self.radius + dy] for dx, dy in deltas], -1)
         if self.shield:
-            k = torch.from_numpy(np.rint(obs[:, cells + FEATURES.index("speed")] * 16).astype(np.int64))
-            return shielded_argmax(logits, risk_levels(window, k, deltas)).numpy()
+            return shielded_argmax(logits, features_risk(window, features, FEATURES, 5)).numpy()
         return logits.argmax(-1).numpy().astype(np.int64)
 
     def act(self, observation: np.ndarray, state=None) -> int:

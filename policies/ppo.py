@@ -33,7 +33,7 @@ from torch import nn
 
 from marl_nav.policies.planner import Planner
 from marl_nav.policies.robust import LearnedLayout
-from marl_nav.policies.shield import mask_logits, risk_levels
+from marl_nav.policies.shield import features_risk, mask_logits
 from marl_nav.threads import single_threaded_torch
 
 CHECKPOINT_DIR = Path(str(resources.files("marl_nav.policies") / "checkpoints"))  # package data
@@ -121,15 +121,8 @@ class PolicyNet(nn.Module):
         return logits
 
     def risk(self, window: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
-        """The shield's risk of each action (..., n) (`marl_nav.policies.shield.risk_levels`)."""
-        from marl_nav.core import action_deltas
-
-        lead, names = features.shape[:-1], list(self.layout["features"])
-        k = 1  # without observe_speed the shield assumes 1x
-        if "speed" in names:
-            k = torch.round(features[..., names.index("speed")] * 16).to(torch.int64).reshape(-1)
-        risk = risk_levels(window.reshape(-1, *window.shape[-3:]), k, action_deltas(self.layout["actions"]))
-        return risk.reshape(*lead, -1)
+        """The shield's risk of each action (..., n) (`marl_nav.policies.shield.features_risk`)."""
+        return features_risk(window, features, self.layout["features"], self.layout["actions"])
 
     def split(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Flat observations (..., D) -> window (..., C, S, S), features (..., F), as `marl_nav.core.split_local`."""
@@ -229,10 +222,10 @@ class PPOPlanner(LearnedLayout, Planner):
                 f" ({self.scenario_overrides})"
             )
         with torch.no_grad(), single_threaded_torch():
-            logits = self.net.forward_flat(torch.from_numpy(obs.reshape(-1, width)))
-        if self.shield and not self.net.shield:  # a shielded actor has masked its logits already
             window, features = self.net.split(torch.from_numpy(obs.reshape(-1, width)))
-            logits = mask_logits(logits, self.net.risk(window, features))
+            logits = self.net(window, features)
+            if self.shield and not self.net.shield:  # a shielded actor has masked its logits already
+                logits = mask_logits(logits, self.net.risk(window, features))
         return logits.argmax(-1).numpy().astype(np.int64)
 
     def act(self, observation: np.ndarray, state=None) -> int:

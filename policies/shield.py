@@ -84,6 +84,19 @@ def risk_levels(window: torch.Tensor, k, deltas) -> torch.Tensor:
     return risk
 
 
+def features_risk(window: torch.Tensor, features: torch.Tensor, feature_names, n_actions: int) -> torch.Tensor:
+    """`risk_levels` of the n-action set with free leading dims: window (..., C, S, S), features
+    (..., F) named `feature_names` (k from "speed" = k / 16; 1 without it) -> (..., n)."""
+    from marl_nav.core import action_deltas
+
+    lead, names = features.shape[:-1], list(feature_names)
+    k = 1  # without observe_speed the shield assumes 1x
+    if "speed" in names:
+        k = torch.round(features[..., names.index("speed")] * 16).to(torch.int64).reshape(-1)
+    risk = risk_levels(window.reshape(-1, *window.shape[-3:]), k, action_deltas(n_actions))
+    return risk.reshape(*lead, -1)
+
+
 def allowed(risk: torch.Tensor) -> torch.Tensor:
     """(B, n) bool: the actions of the lowest risk present."""
     return risk == risk.min(dim=-1, keepdim=True).values

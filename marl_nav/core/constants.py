@@ -101,3 +101,7 @@ MAX_SPEED = 16  # the largest obstacle speed k; the local observation's speed en
 # episode and parks obstacles K'..K-1 here, off the grid (every sub-move from it is blocked, no
 # LiDAR, window or collision sees it, and its observation is all zeros).
 ABSENT = (-1, -1)
+
+# The local observation: channels of the (2R+1) x (2R+1) window, then the features (env-spec section 10).
+LOCAL_CHANNELS = ("static", "walkers", "walkers_before", "goal_field")  # goal_field: with observe_goal_field
+LOCAL_FEATURES = ("goal_dx", "goal_dy", "x", "y", "speed")  # speed: with observe_speed

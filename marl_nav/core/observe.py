@@ -3,7 +3,7 @@
 import numpy as np
 from numba import njit
 
-from marl_nav.core.constants import MAX_SPEED
+from marl_nav.core.constants import LOCAL_CHANNELS, LOCAL_FEATURES, MAX_SPEED
 from marl_nav.core.dynamics import env_speed
 from marl_nav.core.lidar import beam_reading, mark
 from marl_nav.core.rng import LIDAR_SALT, MAP_SALT, noise_entry, sensor_draw
@@ -15,9 +15,6 @@ from marl_nav.core.world import Params, State
 ROBOT_OBS_DIM = 8  # paper eq. 1
 DIAGONALS = ((1, 1), (-1, 1), (1, -1), (-1, -1))  # the optional entries 8..11: up-right, up-left, down-right, down-left
 _DIAGONALS = np.array(DIAGONALS, dtype=np.int64)  # a compile-time constant of the kernel
-# The local observation: channels of the (2R+1) x (2R+1) window, then the features (section 10).
-LOCAL_CHANNELS = ("static", "walkers", "walkers_before", "goal_field")  # goal_field: with observe_goal_field
-LOCAL_FEATURES = ("goal_dx", "goal_dy", "x", "y", "speed")  # speed: with observe_speed
 _ROBOT_MODES = {"local": 0, "paper": 1, "diagonals": 2}  # kernel codes
 
 

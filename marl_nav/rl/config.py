@@ -26,7 +26,7 @@ from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from marl_nav.core.constants import ACTION_SETS, COLLISION_READINGS, OBSERVATIONS
+from marl_nav.core.constants import ACTION_SETS, COLLISION_READINGS, LOCAL_CHANNELS, OBSERVATIONS
 from marl_nav.scenario import OVERRIDES
 
 LOSSES = ("l2", "smooth_l1")
@@ -35,7 +35,7 @@ TARGETS = ("none", "hard", "soft")
 LOOPS = ("lean", "collector")
 LOGGERS = ("csv", "tensorboard", "wandb", "none")
 ALGORITHMS = ("dqn", "ppo")
-CHANNELS = ("static", "walkers", "walkers_before", "goal_field")  # marl_nav.core.LOCAL_CHANNELS
+CHANNELS = LOCAL_CHANNELS  # the local window's channels (--blind-channels)
 NETWORKS = ("mlp", "cnn")
 
 
@@ -258,13 +258,10 @@ class TrainConfig(JsonConfig):
             "loop": (self.loop in LOOPS, ", ".join(LOOPS)),
             "logger": (self.logger in LOGGERS, ", ".join(LOGGERS)),
         }
-        checks["shield"] = (
-            not self.shield or (self.algorithm == "ppo" and self.observation == "local"),
-            "false, or true with --algorithm ppo and --observation local",
-        )
+        local_ppo = self.algorithm == "ppo" and self.observation == "local"
+        checks["shield"] = (not self.shield or local_ppo, "false, or true with --algorithm ppo and --observation local")
         checks["blind_channels"] = (
-            not self.blind_channels
-            or (self.algorithm == "ppo" and self.observation == "local" and set(self.blind_channels) <= set(CHANNELS)),
+            not self.blind_channels or (local_ppo and set(self.blind_channels) <= set(CHANNELS)),
             f"none, or with --algorithm ppo and --observation local some of {', '.join(CHANNELS)}",
         )
         if self.algorithm == "ppo":  # PPO's own requirements: its loop, a budget, the local window for a CNN

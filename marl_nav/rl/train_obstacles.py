@@ -255,7 +255,8 @@ def alternate(cfg: ObstacleConfig, out: str | Path, progress: bool = True) -> li
     1. `obstacles/`: the obstacles train (`train_obstacles`) against the current robot: `cfg.robot`
        in round 1, the robot retrained in round r - 1 after that;
     2. `robot/`: the robot trains (`marl-nav train --preset cfg.robot_preset`, `cfg.robot_episodes`
-       episodes or `cfg.robot_max_env_steps` env steps if given, whichever ends first, on `cfg.scenario`) against a mix of walkers: each episode draws, uniformly, one of
+       episodes or, if given, `cfg.robot_max_env_steps` env steps, whichever ends first, on
+       `cfg.scenario`) against a mix of walkers: each episode draws, uniformly, one of
        `cfg.robot_mix` and the policies learned in rounds 1..r (`mix:` obstacle policies).
 
     Every round's checkpoints are kept. After each round the new robot is evaluated on the test
