@@ -35,6 +35,7 @@ import numpy as np
 
 from marl_nav.core import Outcome
 from marl_nav.evaluation import eval_seeds, run_episodes
+from marl_nav.files import atomic_write_text
 from marl_nav.policies.dqn import DQNPlanner
 from marl_nav.policies.registry import make_planner
 from marl_nav.scenario import load_scenario
@@ -88,7 +89,7 @@ def evaluate_lane(lane: Path, n: int) -> dict:
         "maps": {m: success(test_scenario(m, cfg), planner, n) for m in MAPS},
         "speeds": {str(k): success(test_scenario("B", cfg, speed=k), planner, n) for k in SPEEDS},
     }
-    cache.write_text(json.dumps(result, indent=2))
+    atomic_write_text(cache, json.dumps(result, indent=2))
     return result
 
 
@@ -106,7 +107,7 @@ def iqm_intervals(scores: np.ndarray, reps: int = 5000) -> dict:
     return {"iqm": point["run"].tolist(), "low": interval["run"][0].tolist(), "high": interval["run"][1].tolist()}
 
 
-def evaluate_reading(run_dir: Path, n: int) -> dict:
+def evaluate_reading(run_dir: Path, n: int, reps: int = 5000) -> dict:
     lanes = sorted((d for d in run_dir.iterdir() if (d / "best_model.pt").is_file()), key=lambda d: d.name)
     seeds = [evaluate_lane(lane, n) for lane in lanes]
     maps = np.array([[s["maps"][m] / n for m in MAPS] for s in seeds])
@@ -129,9 +130,9 @@ def evaluate_reading(run_dir: Path, n: int) -> dict:
         "collision": cfg.get("collision", "swept"),
         "seeds": [s["seed"] for s in seeds],
         "per_seed": seeds,
-        "training": iqm_intervals(training),
-        "maps": iqm_intervals(maps),
-        "speeds": iqm_intervals(speeds),
+        "training": iqm_intervals(training, reps),
+        "maps": iqm_intervals(maps, reps),
+        "speeds": iqm_intervals(speeds, reps),
         "median_seed": median["seed"],
         "fisher_table1": fisher_maps,
         "fisher_table2": {str(k): v for k, v in fisher_speeds.items()},
@@ -216,7 +217,7 @@ def fixed_map(out: Path, first_seed: int = 2_000_000) -> Path:
         "max_steps = 200\nlidar_range = 3\n"
         'map = """\n' + "\n".join(rows) + '\n"""\n\n[obstacles]\npolicy = "random_walk"\nspeed = 1\n'
     )
-    out.write_text(text)
+    atomic_write_text(out, text)
     load_scenario(out)  # validates
     return out
 
@@ -240,9 +241,9 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"--labels: {len(labels)} labels for {len(args.runs)} runs")
     readings = [evaluate_reading(r, args.episodes) for r in args.runs]
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "readings.json").write_text(json.dumps(dict(zip(labels, readings, strict=True)), indent=2))
+    atomic_write_text(args.out / "readings.json", json.dumps(dict(zip(labels, readings, strict=True)), indent=2))
     text = markdown(readings, labels, args.episodes)
-    (args.out / "summary.md").write_text(text)
+    atomic_write_text(args.out / "summary.md", text)
     print(text)
     return 0
 
