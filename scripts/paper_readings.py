@@ -107,6 +107,24 @@ def iqm_intervals(scores: np.ndarray, reps: int = 5000) -> dict:
     return {"iqm": point["run"].tolist(), "low": interval["run"][0].tolist(), "high": interval["run"][1].tolist()}
 
 
+def criteria(seed: dict, n: int) -> dict:
+    """The paper's claims for one seed: Fisher p of its counts against Table 1, Table 2 and the
+    training success, and whether each is consistent (p >= 0.05 everywhere; Table 2 also falling)."""
+    table1 = {m: fisher_exact(seed["maps"][m], n, PAPER_TABLE1[m], 10) for m in MAPS}
+    table2 = {str(k): fisher_exact(seed["speeds"][str(k)], n, PAPER_TABLE2[k], 10) for k in SPEEDS}
+    falling = all(seed["speeds"][str(a)] >= seed["speeds"][str(b)] for a, b in zip(SPEEDS, SPEEDS[1:], strict=False))
+    training = fisher_exact(seed["training_last_100"], 100, PAPER_TRAINING, 100)
+    return {
+        "fisher_table1": table1,
+        "fisher_table2": table2,
+        "table2_falling": falling,
+        "fisher_training": training,
+        "table1_consistent": all(p >= 0.05 for p in table1.values()),
+        "table2_consistent": all(p >= 0.05 for p in table2.values()) and falling,
+        "training_consistent": training >= 0.05,
+    }
+
+
 def evaluate_reading(run_dir: Path, n: int, reps: int = 5000) -> dict:
     lanes = sorted((d for d in run_dir.iterdir() if (d / "best_model.pt").is_file()), key=lambda d: d.name)
     seeds = [evaluate_lane(lane, n) for lane in lanes]
@@ -115,12 +133,8 @@ def evaluate_reading(run_dir: Path, n: int, reps: int = 5000) -> dict:
     training = np.array([[s["training_last_100"] / 100] for s in seeds])
     order = np.argsort(maps.mean(1), kind="stable")
     median = seeds[int(order[(len(seeds) - 1) // 2])]
-    fisher_maps = {m: fisher_exact(median["maps"][m], n, PAPER_TABLE1[m], 10) for m in MAPS}
-    fisher_speeds = {k: fisher_exact(median["speeds"][str(k)], n, PAPER_TABLE2[k], 10) for k in SPEEDS}
-    falling = all(
-        median["speeds"][str(a)] >= median["speeds"][str(b)] for a, b in zip(SPEEDS, SPEEDS[1:], strict=False)
-    )
-    fisher_training = fisher_exact(median["training_last_100"], 100, PAPER_TRAINING, 100)
+    every = [criteria(s, n) for s in seeds]
+    consistent = ("table1_consistent", "table2_consistent", "training_consistent")
     cfg = read_config(lanes[0])
     astar = make_planner("astar-beams")
     reference = {m: success(test_scenario(m, cfg), astar, n) / n for m in MAPS}
@@ -134,13 +148,8 @@ def evaluate_reading(run_dir: Path, n: int, reps: int = 5000) -> dict:
         "maps": iqm_intervals(maps, reps),
         "speeds": iqm_intervals(speeds, reps),
         "median_seed": median["seed"],
-        "fisher_table1": fisher_maps,
-        "fisher_table2": {str(k): v for k, v in fisher_speeds.items()},
-        "table2_falling": falling,
-        "fisher_training": fisher_training,
-        "table1_consistent": all(p >= 0.05 for p in fisher_maps.values()),
-        "table2_consistent": all(p >= 0.05 for p in fisher_speeds.values()) and falling,
-        "training_consistent": fisher_training >= 0.05,
+        **criteria(median, n),
+        "seeds_consistent": {key: sum(c[key] for c in every) for key in consistent},
         "astar_beams": reference,
     }
 
@@ -180,6 +189,20 @@ def markdown(readings: list[dict], labels: list[str], n: int) -> str:
         lines.append(
             f"| {label} | {r['median_seed']} | {t1} | {yes(r['table1_consistent'])} | {t2} | {yes(r['table2_falling'])}"
             f" | {yes(r['table2_consistent'])} | {r['fisher_training']:.3g} | {yes(r['training_consistent'])} |"
+        )
+    lines += [
+        "",
+        "How many seeds meet each claim on their own, and the IQM of map B's success at 1x-6x (the paper: 100 / 90 / 70 / 40 / 20 / 0 %):",
+        "",
+        "| reading | seeds consistent with Table 1 | with Table 2 | with the training success | B at 1x / 2x / 3x / 4x / 5x / 6x (IQM) |",
+        "|---|---|---|---|---|",
+    ]
+    for label, r in zip(labels, readings, strict=True):
+        c, total = r["seeds_consistent"], len(r["seeds"])
+        b = " / ".join(f"{100 * v:.1f}" for v in r["speeds"]["iqm"][: len(SPEEDS)])
+        lines.append(
+            f"| {label} | {c['table1_consistent']} of {total} | {c['table2_consistent']} of {total}"
+            f" | {c['training_consistent']} of {total} | {b} |"
         )
     return "\n".join(lines) + "\n"
 

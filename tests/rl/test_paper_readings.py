@@ -75,8 +75,11 @@ def test_a_reading_reports_the_lower_median_seed_against_the_paper(readings, rea
     assert result["fisher_training"] == fisher_exact(median["training_last_100"], 100, 94, 100)
     assert all(0.0 <= v <= 1.0 for v in result["astar_beams"].values())
     assert len(result["maps"]["iqm"]) == 5  # A-D and pooled
+    every = [readings.criteria(s, n) for s in per_seed]
+    for key in ("table1_consistent", "table2_consistent", "training_consistent"):
+        assert result["seeds_consistent"][key] == sum(c[key] for c in every)
     text = readings.markdown([result], ["tiny"], n)
-    assert text.count("| tiny |") == 2
+    assert text.count("| tiny |") == 3
 
 
 def test_a_seed_is_played_again_only_when_its_run_or_the_budget_changed(readings, reading, monkeypatch):
