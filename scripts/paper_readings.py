@@ -19,6 +19,11 @@ test seeds 1 000 000 + i, and reports:
 
     python scripts/paper_readings.py fixed-map --out /work/runs/fixed.toml   # the fixed-map reading's scenario
     python scripts/paper_readings.py evaluate DIR [DIR ...] --out results/readings   # summary.md + readings.json
+    python scripts/paper_readings.py evaluate DIR --collision end --out results/readings-end   # a 1x "swept" run tested under "end"
+
+At speed 1 the "end" rule checks the same instants as "swept" (s = 0 and s = k = 1), so a run trained
+at 1x under one is byte for byte the run trained under the other; `--collision end` tests such a run
+under "end" instead of training it again (it refuses any other pair).
 
 Per-seed evaluations are cached in each seed folder (readings_eval.json), so re-running is cheap.
 """
@@ -52,6 +57,24 @@ def read_config(lane: Path) -> dict:
     return json.loads((lane / "config.json").read_text())
 
 
+def retested(lane_cfg: dict, collision: str | None) -> dict:
+    """The lane's config tested under `collision` instead of its own rule. Only where training is the
+    same under both: "swept" and "end" differ only within a step of k >= 2 sub-moves (a walker
+    crossing the robot's cell and leaving it, docs/env-spec.md section 7), so a lane trained at 1x
+    under one is, byte for byte, the lane trained under the other."""
+    own = lane_cfg.get("collision", "swept")
+    if collision is None or collision == own:
+        return lane_cfg
+    scenario = load_scenario(lane_cfg["scenario"], **lane_cfg.get("scenario_overrides", {}))
+    if {own, collision} != {"swept", "end"} or scenario.speed != 1 or scenario.speed_range is not None:
+        raise SystemExit(
+            f"--collision {collision}: a lane trained under {own!r} on {lane_cfg['scenario']!r} (speed"
+            f" {scenario.speed_range or scenario.speed}) is not the lane trained under {collision!r};"
+            " only 'swept' and 'end' at speed 1 train alike"
+        )
+    return lane_cfg | {"collision": collision}
+
+
 def test_scenario(name: str, lane_cfg: dict, **overrides):
     """A test map under the lane's reading: its collision rule, action set and diagonal sensing."""
     extra = {"collision": lane_cfg.get("collision", "swept"), "actions": lane_cfg.get("actions", 4)}
@@ -63,10 +86,12 @@ def success(scenario, planner, n: int) -> int:
     return int(np.sum(run_episodes(scenario, planner, eval_seeds(n)).outcome == Outcome.SUCCESS))
 
 
-def evaluate_lane(lane: Path, n: int) -> dict:
-    """One seed's counts; cached in its folder for these `n` episodes, this best_model.pt and log.csv
-    (a run still training, or resumed, is evaluated again)."""
-    cache = lane / "readings_eval.json"
+def evaluate_lane(lane: Path, n: int, collision: str | None = None) -> dict:
+    """One seed's counts (tested under `collision`, default its own rule: `retested`); cached in its
+    folder for these `n` episodes, this best_model.pt and log.csv (a run still training, or resumed,
+    is evaluated again)."""
+    own = read_config(lane).get("collision", "swept")
+    cache = lane / ("readings_eval.json" if collision in (None, own) else f"readings_eval-{collision}.json")
     with open(lane / "log.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     weights = hashlib.sha256((lane / "best_model.pt").read_bytes()).hexdigest()
@@ -78,7 +103,7 @@ def evaluate_lane(lane: Path, n: int) -> dict:
             len(rows),
         ):
             return cached
-    cfg = read_config(lane)
+    cfg = retested(read_config(lane), collision)
     planner = DQNPlanner(lane)
     result = {
         "seed": cfg["seed"],
@@ -125,9 +150,9 @@ def criteria(seed: dict, n: int) -> dict:
     }
 
 
-def evaluate_reading(run_dir: Path, n: int, reps: int = 5000) -> dict:
+def evaluate_reading(run_dir: Path, n: int, reps: int = 5000, collision: str | None = None) -> dict:
     lanes = sorted((d for d in run_dir.iterdir() if (d / "best_model.pt").is_file()), key=lambda d: d.name)
-    seeds = [evaluate_lane(lane, n) for lane in lanes]
+    seeds = [evaluate_lane(lane, n, collision) for lane in lanes]
     maps = np.array([[s["maps"][m] / n for m in MAPS] for s in seeds])
     speeds = np.array([[s["speeds"][str(k)] / n for k in SPEEDS] for s in seeds])
     training = np.array([[s["training_last_100"] / 100] for s in seeds])
@@ -135,7 +160,7 @@ def evaluate_reading(run_dir: Path, n: int, reps: int = 5000) -> dict:
     median = seeds[int(order[(len(seeds) - 1) // 2])]
     every = [criteria(s, n) for s in seeds]
     consistent = ("table1_consistent", "table2_consistent", "training_consistent")
-    cfg = read_config(lanes[0])
+    cfg = retested(read_config(lanes[0]), collision)
     astar = make_planner("astar-beams")
     reference = {m: success(test_scenario(m, cfg), astar, n) / n for m in MAPS}
     return {
@@ -255,6 +280,14 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--labels", nargs="+", default=None, help="one label per run (default: the folder names)")
     ev.add_argument("--episodes", type=int, default=1000, help="test episodes per map and speed (default 1000)")
     ev.add_argument("--out", type=Path, required=True, help="folder for summary.md and readings.json")
+    ev.add_argument(
+        "--collision",
+        nargs="+",
+        choices=("swept", "end", "enter"),
+        default=None,
+        help="test each run under this rule instead of its own, one per run ('swept' and 'end' only, for runs"
+        " trained at speed 1, where the two train alike)",
+    )
     args = parser.parse_args(argv)
     if args.command == "fixed-map":
         print(fixed_map(args.out))
@@ -262,7 +295,10 @@ def main(argv: list[str] | None = None) -> int:
     labels = args.labels or [r.name for r in args.runs]
     if len(labels) != len(args.runs):
         raise SystemExit(f"--labels: {len(labels)} labels for {len(args.runs)} runs")
-    readings = [evaluate_reading(r, args.episodes) for r in args.runs]
+    collisions = args.collision or [None] * len(args.runs)
+    if len(collisions) != len(args.runs):
+        raise SystemExit(f"--collision: {len(collisions)} rules for {len(args.runs)} runs")
+    readings = [evaluate_reading(r, args.episodes, collision=c) for r, c in zip(args.runs, collisions, strict=True)]
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "readings.json", json.dumps(dict(zip(labels, readings, strict=True)), indent=2))
     text = markdown(readings, labels, args.episodes)

@@ -93,3 +93,15 @@ def test_a_seed_is_played_again_only_when_its_run_or_the_budget_changed(readings
     assert readings.evaluate_lane(lane, 3) == first  # the cache
     with pytest.raises(AssertionError, match="played again"):
         readings.evaluate_lane(lane, 5)  # another budget
+
+
+def test_lanes_trained_at_1x_are_retested_under_end_but_not_under_enter(readings, reading):
+    lane = reading / "seed-2"
+    own = readings.evaluate_lane(lane, 3)
+    end = readings.evaluate_lane(lane, 3, "end")
+    assert (lane / "readings_eval-end.json").is_file() and (lane / "readings_eval.json").is_file()
+    assert end["training_last_100"] == own["training_last_100"]
+    assert readings.retested(readings.read_config(lane), "end")["collision"] == "end"
+    with pytest.raises(SystemExit, match="trained under 'swept'.*not the lane trained under 'enter'") as err:
+        readings.evaluate_lane(lane, 3, "enter")
+    assert "\n" not in str(err.value)
