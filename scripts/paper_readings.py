@@ -232,6 +232,50 @@ def markdown(readings: list[dict], labels: list[str], n: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+def figure(readings: list[dict], labels: list[str], path: Path) -> Path:
+    """Each reading's IQM and 95 % interval beside the paper's figure: last-100 training success, greedy
+    success on A-D pooled, and map B's success at 1x-6x (the IQM per speed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from marl_nav.plotting import save_figure
+
+    fig, (train_ax, maps_ax, speed_ax) = plt.subplots(1, 3, figsize=(15, 0.45 * len(readings) + 2.4))
+    y = np.arange(len(readings))[::-1]
+    for ax, key, j, paper, title in (
+        (train_ax, "training", 0, PAPER_TRAINING, "last-100 training success"),
+        (maps_ax, "maps", len(MAPS), 100 * sum(PAPER_TABLE1.values()) / 40, "greedy success, A-D pooled"),
+    ):
+        point = np.array([100 * r[key]["iqm"][j] for r in readings])
+        low = np.array([100 * r[key]["low"][j] for r in readings])
+        high = np.array([100 * r[key]["high"][j] for r in readings])
+        ax.errorbar(
+            point, y, xerr=[point - low, high - point], fmt="o", color="tab:blue", capsize=3, label="IQM, 95 % CI"
+        )
+        ax.axvline(paper, color="tab:red", ls="--", label=f"paper ({paper:.1f} %)")
+        ax.set(title=title, xlabel="% (IQM over seeds)", xlim=(0, 100), yticks=y, yticklabels=labels)
+        ax.legend(loc="lower left", fontsize=8)
+    maps_ax.set_yticklabels([])
+    colors = {"swept": "tab:blue", "end": "tab:orange", "enter": "tab:green"}  # the rule; the line: the training
+    styles = dict.fromkeys(r["scenario"] for r in readings)
+    styles = dict(zip(styles, ("-", "--", ":", "-."), strict=False))
+    for label, r in zip(labels, readings, strict=True):
+        speed = [100 * v for v in r["speeds"]["iqm"][: len(SPEEDS)]]
+        style = styles.get(r["scenario"], "-")
+        speed_ax.plot(SPEEDS, speed, marker="o", color=colors[r["collision"]], ls=style, label=label)
+    speed_ax.plot(SPEEDS, [10 * PAPER_TABLE2[k] for k in SPEEDS], "k--", lw=2, label="paper (Table 2)")
+    speed_ax.set(
+        title="map B by obstacle speed", xlabel="speed (moves per robot step)", ylabel="% (IQM)", ylim=(0, 100)
+    )
+    speed_ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = save_figure(fig, path)
+    plt.close(fig)
+    return path
+
+
 def fixed_map(out: Path, first_seed: int = 2_000_000) -> Path:
     """A TOML of one `train` layout: the first validation seed whose wall density is 9-11 % (the
     generator's 0-20 % mid-range), with its 6 walkers at their drawn cells."""
@@ -303,6 +347,7 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_text(args.out / "readings.json", json.dumps(dict(zip(labels, readings, strict=True)), indent=2))
     text = markdown(readings, labels, args.episodes)
     atomic_write_text(args.out / "summary.md", text)
+    figure(readings, labels, args.out / "readings.png")
     print(text)
     return 0
 

@@ -57,7 +57,7 @@ def test_fixed_map_is_one_train_layout_with_a_tenth_of_walls(readings, tmp_path)
     assert "seed 2000002" in first.read_text()
 
 
-def test_a_reading_reports_the_lower_median_seed_against_the_paper(readings, reading, monkeypatch):
+def test_a_reading_reports_the_lower_median_seed_against_the_paper(readings, reading, tmp_path):
     n = 4
     result = readings.evaluate_reading(reading, n, reps=100)  # the bootstrap's 5000 take a minute
     assert result["seeds"] == [0, 1, 2]
@@ -80,6 +80,7 @@ def test_a_reading_reports_the_lower_median_seed_against_the_paper(readings, rea
         assert result["seeds_consistent"][key] == sum(c[key] for c in every)
     text = readings.markdown([result], ["tiny"], n)
     assert text.count("| tiny |") == 3
+    assert readings.figure([result], ["tiny"], tmp_path / "r.png").stat().st_size > 0
 
 
 def test_a_seed_is_played_again_only_when_its_run_or_the_budget_changed(readings, reading, monkeypatch):
