@@ -255,7 +255,7 @@ def figure(readings: list[dict], labels: list[str], path: Path) -> Path:
             point, y, xerr=[point - low, high - point], fmt="o", color="tab:blue", capsize=3, label="IQM, 95 % CI"
         )
         ax.axvline(paper, color="tab:red", ls="--", label=f"paper ({paper:.1f} %)")
-        ax.set(title=title, xlabel="% (IQM over seeds)", xlim=(0, 100), yticks=y, yticklabels=labels)
+        ax.set(title=title, xlabel="% (IQM over seeds)", xlim=(0, 102), yticks=y, yticklabels=labels)
         ax.legend(loc="lower left", fontsize=8)
     maps_ax.set_yticklabels([])
     colors = {"swept": "tab:blue", "end": "tab:orange", "enter": "tab:green"}  # the rule; the line: the training
@@ -267,7 +267,7 @@ def figure(readings: list[dict], labels: list[str], path: Path) -> Path:
         speed_ax.plot(SPEEDS, speed, marker="o", color=colors[r["collision"]], ls=style, label=label)
     speed_ax.plot(SPEEDS, [10 * PAPER_TABLE2[k] for k in SPEEDS], "k--", lw=2, label="paper (Table 2)")
     speed_ax.set(
-        title="map B by obstacle speed", xlabel="speed (moves per robot step)", ylabel="% (IQM)", ylim=(0, 100)
+        title="map B by obstacle speed", xlabel="speed (moves per robot step)", ylabel="% (IQM)", ylim=(0, 102)
     )
     speed_ax.legend(fontsize=7)
     fig.tight_layout()
