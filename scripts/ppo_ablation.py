@@ -82,8 +82,11 @@ def run(args) -> None:
                 print(f"{folder.name}: claimed by another run (delete {out}/.claims/{folder.name} to redo it)")
                 continue
             started = time.time()
-            cmd = ["marl-nav", "train", "--preset", "ppo", "--seed", str(seed), "--out", str(folder)]
-            cmd += ["--max-env-steps", str(args.budget), "--eval-episodes", "0", *VARIANTS[name][1]]
+            if (folder / "checkpoint.pt").is_file():  # an interrupted run: continue it
+                cmd = ["marl-nav", "train", "--resume", str(folder)]
+            else:
+                cmd = ["marl-nav", "train", "--preset", "ppo", "--seed", str(seed), "--out", str(folder)]
+                cmd += ["--max-env-steps", str(args.budget), "--eval-episodes", "0", *VARIANTS[name][1]]
             print(f"{name} seed {seed}: {' '.join(cmd)}", flush=True)
             subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL if args.quiet else None)
             cpu = json.loads((folder / "summary.json").read_text()).get("cpu_seconds")

@@ -69,8 +69,23 @@ def run(args) -> int:
         seeds = parse_seeds(args.seeds)
         out = Path(args.out or f"runs/{cfg.preset}")
         dirs = [out / f"{SEED_DIR}{s}" for s in seeds]
+        refuse_existing_runs(out, dirs)
         return _train_seeds(args, out, [replace(cfg, seed=s) for s in seeds], dirs, resume=False)
-    return _train_one(args, Path(args.out or f"runs/{cfg.preset}-s{cfg.seed}"), cfg, resume=False)
+    out = Path(args.out or f"runs/{cfg.preset}-s{cfg.seed}")
+    refuse_existing_runs(out, [out])
+    return _train_one(args, out, cfg, resume=False)
+
+
+def refuse_existing_runs(out: Path, dirs: list[Path]) -> None:
+    """A fresh run never writes over another: a folder holding a checkpoint is refused in one line."""
+    from marl_nav.models import CHECKPOINT
+
+    taken = [d for d in dirs if (d / CHECKPOINT).is_file()]
+    if taken:
+        raise ValueError(
+            f"{taken[0]}: already holds a run ({CHECKPOINT}); continue it with --resume {out},"
+            " or train into another --out"
+        )
 
 
 SEED_DIR = "seed-"  # the lane folders of a lockstep run: DIR/seed-S

@@ -117,3 +117,12 @@ def test_prioritized_batched_run_resumes_with_its_priorities(room, tmp_path):
     np.testing.assert_array_equal(np.asarray(buffer.sampler._sum_tree[np.arange(300)]), saved.numpy())
     summary = train(cfg, tmp_path, resume=True, progress=False)
     assert summary["episodes"] == 60
+
+
+def test_a_fresh_run_refuses_a_folder_that_holds_a_run(tmp_path, capsys):
+    (tmp_path / ckpt.CHECKPOINT).write_bytes(b"a run's checkpoint")
+    assert cli.main(["train", "--out", str(tmp_path), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{tmp_path}: already holds a run (checkpoint.pt)" in err
+    assert f"--resume {tmp_path}" in err
+    assert (tmp_path / ckpt.CHECKPOINT).read_bytes() == b"a run's checkpoint"

@@ -221,6 +221,12 @@ def test_cli_seeds_writes_one_run_folder_per_seed(room, tmp_path, capsys):
     assert "seed-2:" in capsys.readouterr().out
     assert cli.main(["train", "--seeds", "3-1", "--out", str(out)]) == 2
     assert "'3-1' must be a seed >= 0 or a range a-b with a <= b" in capsys.readouterr().err
+    # a fresh run never writes over another: the folder's runs are refused, left byte for byte
+    before = (out / "seed-4" / "log.csv").read_bytes()
+    assert cli.main([*args[:2], "4,5", *args[3:]]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "seed-4: already holds a run (checkpoint.pt); continue it with --resume" in err
+    assert (out / "seed-4" / "log.csv").read_bytes() == before and not (out / "seed-5").exists()
 
 
 def test_lean_loop_refuses_what_it_does_not_implement():
