@@ -90,8 +90,9 @@ def evaluate_lane(lane: Path, n: int, collision: str | None = None) -> dict:
     """One seed's counts (tested under `collision`, default its own rule: `retested`); cached in its
     folder for these `n` episodes, this best_model.pt and log.csv (a run still training, or resumed,
     is evaluated again)."""
-    own = read_config(lane).get("collision", "swept")
-    cache = lane / ("readings_eval.json" if collision in (None, own) else f"readings_eval-{collision}.json")
+    own = read_config(lane)
+    cfg = retested(own, collision)  # refuses a rule the lane did not train alike, before any cache is read
+    cache = lane / ("readings_eval.json" if cfg is own else f"readings_eval-{cfg['collision']}.json")
     with open(lane / "log.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     weights = hashlib.sha256((lane / "best_model.pt").read_bytes()).hexdigest()
@@ -103,7 +104,6 @@ def evaluate_lane(lane: Path, n: int, collision: str | None = None) -> dict:
             len(rows),
         ):
             return cached
-    cfg = retested(read_config(lane), collision)
     planner = DQNPlanner(lane)
     result = {
         "seed": cfg["seed"],

@@ -64,6 +64,8 @@ def evaluate_run(run: Path, episodes: int) -> dict[str, float]:
 
 
 def run(args) -> None:
+    from marl_nav.models import CHECKPOINT
+
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     names = args.variants or list(VARIANTS)
@@ -82,7 +84,7 @@ def run(args) -> None:
                 print(f"{folder.name}: claimed by another run (delete {out}/.claims/{folder.name} to redo it)")
                 continue
             started = time.time()
-            if (folder / "checkpoint.pt").is_file():  # an interrupted run: continue it
+            if (folder / CHECKPOINT).is_file():  # an interrupted run: continue it
                 cmd = ["marl-nav", "train", "--resume", str(folder)]
             else:
                 cmd = ["marl-nav", "train", "--preset", "ppo", "--seed", str(seed), "--out", str(folder)]
