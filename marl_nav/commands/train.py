@@ -5,10 +5,11 @@ marl-nav train --preset paper --seed 0 --out runs/paper-s0     # the paper's pro
 marl-nav train --preset improved --seed 0 --out runs/improved-s0
 marl-nav train --resume runs/paper-s0                          # continue a killed run
 marl-nav train --preset paper --seeds 0-9 --out runs/paper     # ten seeds in lockstep: runs/paper/seed-S
+marl-nav train --preset paper --seeds 0-9 --workers 2 --out runs/paper   # the same, seeds 0-4 and 5-9 on two cores
 marl-nav train --resume runs/paper                             # continue every seed of a killed lockstep run
 ```
 
-Every flag besides --out/--resume/--no-progress is a field of `marl_nav.rl.config.TrainConfig`;
+Every flag besides --out/--resume/--seeds/--workers/--no-progress is a field of `marl_nav.rl.config.TrainConfig`;
 a preset fills the fields not given.
 """
 
@@ -42,6 +43,14 @@ def add_parser(subparsers) -> None:
         help="train several seeds in lockstep in one process (lean loop), e.g. 0-9 or 0,3,5-7; "
         "seed S writes the run folder --out/seed-S",
     )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="with --seeds (or --resume of a --seeds run): split the seeds into N groups, each trained in "
+        "lockstep in its own process (one core each); a seed's files are the same whatever N (default 1)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_config_arguments(p)
     p.set_defaults(func=run)
@@ -51,6 +60,8 @@ def run(args) -> int:
     from marl_nav.models import CHECKPOINT
     from marl_nav.rl.config import config_from_args
 
+    if args.workers < 1:
+        raise ValueError(f"--workers {args.workers}: must be at least 1 (processes that share the seeds of --seeds)")
     if args.resume:
         if args.seeds:
             raise ValueError("--resume continues the seeds of its run directory; --seeds is not allowed with it")
@@ -61,6 +72,7 @@ def run(args) -> int:
                 raise ValueError(f"--out {args.out} and --resume {args.resume} name different run directories")
             return _train_seeds(args, out, [_resumed_config(args, d) for d in lanes], lanes, resume=True)
         out = resume_folder(args, CHECKPOINT)
+        _refuse_workers(args)
         return _train_one(args, out, _resumed_config(args, out), resume=True)
     cfg = config_from_args(args)
     if args.seeds:
@@ -72,8 +84,14 @@ def run(args) -> int:
         refuse_existing_runs(out, dirs)
         return _train_seeds(args, out, [replace(cfg, seed=s) for s in seeds], dirs, resume=False)
     out = Path(args.out or f"runs/{cfg.preset}-s{cfg.seed}")
+    _refuse_workers(args)
     refuse_existing_runs(out, [out])
     return _train_one(args, out, cfg, resume=False)
+
+
+def _refuse_workers(args) -> None:
+    if args.workers > 1:
+        raise ValueError(f"--workers {args.workers}: splits the seeds of --seeds over processes; a single run uses one")
 
 
 def refuse_existing_runs(out: Path, dirs: list[Path]) -> None:
@@ -139,8 +157,9 @@ def _train_seeds(args, out: Path, cfgs, dirs: list[Path], resume: bool) -> int:
 
     if cfgs[0].loop != "lean":
         raise ValueError("--seeds trains in lockstep with the lean loop; --loop collector trains one seed per process")
-    summaries = paper_loop.run(cfgs, dirs, resume=resume, progress=not args.no_progress)
-    print(f"run directory: {out} ({len(dirs)} seeds)")
+    summaries = paper_loop.run(cfgs, dirs, resume=resume, progress=not args.no_progress, workers=args.workers)
+    split = f", {min(args.workers, len(dirs))} processes" if args.workers > 1 else ""
+    print(f"run directory: {out} ({len(dirs)} seeds{split})")
     for d, summary in zip(dirs, summaries, strict=True):
         print(f"{d.name}:")
         _report(d, summary)

@@ -90,8 +90,15 @@ def run(
     resume: bool | Sequence[bool] = False,
     progress: bool = True,
     scenarios=None,
+    workers: int = 1,
+    position: int | None = None,
 ):
     """Train the lanes `cfgs[i]` (equal but for the seed) into `outs[i]`, in lockstep; returns their summaries.
+
+    `workers` > 1 splits the lanes into that many contiguous groups, each trained in lockstep in its
+    own spawned process (one core each): a lane's files do not depend on the lanes beside it, so the
+    split changes wall clock only (`summary.json`'s seconds are its process's). `position` places
+    the progress bar (tqdm's `position`: one line per worker).
 
     With `resume`, every lane continues from its own checkpoint.pt (a list: lane i resumes if
     `resume[i]`, else starts afresh); lanes already finished are skipped, and lanes checkpointed
@@ -103,6 +110,10 @@ def run(
     base = cfgs[0]
     if any(replace(c, seed=base.seed) != base for c in cfgs):
         raise ValueError("lockstep lanes must share every config field but the seed")
+    if workers < 1:
+        raise ValueError(f"workers: {workers} is not allowed; it must be at least 1")
+    if workers > 1 and len(cfgs) > 1:
+        return _run_split(cfgs, outs, resume, progress, scenarios, min(workers, len(cfgs)))
     if scenarios is None:
         scenarios = [F.make_scenario(base)] * len(cfgs)
     resumes = [resume] * len(cfgs) if isinstance(resume, bool) else list(resume)
@@ -123,13 +134,61 @@ def run(
             [states[i] for i in members],
             [scenarios[i] for i in members],
             progress,
+            position,
         )
         for i, summary in zip(members, results, strict=True):
             summaries[i] = summary
     return summaries
 
 
-def _lockstep(cfgs, outs, states, scenarios, progress: bool) -> list[dict]:
+def _run_split(cfgs, outs, resume, progress: bool, scenarios, workers: int) -> list[dict]:
+    """`run` over `workers` spawned processes, lanes in contiguous groups; every group runs to its
+    end (its checkpoints are kept) before the first group's error, if any, is raised."""
+    from concurrent.futures import as_completed
+
+    from marl_nav.evaluation import make_pool
+
+    resumes = [resume] * len(cfgs) if isinstance(resume, bool) else list(resume)
+    cut = np.linspace(0, len(cfgs), workers + 1).round().astype(int)
+    groups = [list(range(a, b)) for a, b in zip(cut[:-1], cut[1:], strict=True)]
+    summaries: list[dict | None] = [None] * len(cfgs)
+    errors = []
+    with make_pool(workers) as pool:
+        futures = {
+            pool.submit(
+                run,
+                [cfgs[i] for i in g],
+                [outs[i] for i in g],
+                [resumes[i] for i in g],
+                progress,
+                None if scenarios is None else [scenarios[i] for i in g],
+                1,
+                position,
+            ): g
+            for position, g in enumerate(groups)
+        }
+        for future in as_completed(futures):
+            try:
+                results = future.result()
+            except Exception as err:  # noqa: BLE001 - the other groups finish first
+                errors.append(err)
+                continue
+            for i, summary in zip(futures[future], results, strict=True):
+                summaries[i] = summary
+    if errors:
+        raise errors[0]
+    return summaries
+
+
+def _seeds_label(seeds: list[int]) -> str:
+    if len(seeds) == 1:
+        return f"seed {seeds[0]}"
+    if seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"seeds {seeds[0]}-{seeds[-1]}"
+    return f"{len(seeds)} seeds"
+
+
+def _lockstep(cfgs, outs, states, scenarios, progress: bool, position: int | None = None) -> list[dict]:
     n = len(cfgs)
     cfg = cfgs[0]
     torch.set_num_threads(cfg.threads)
@@ -185,7 +244,8 @@ def _lockstep(cfgs, outs, states, scenarios, progress: bool) -> list[dict]:
         disable=not progress,
         unit="ep",
         dynamic_ncols=True,
-        desc=f"{n} seeds" if n > 1 else f"seed {cfg.seed}",
+        desc=_seeds_label([c.seed for c in cfgs]),
+        position=position,
     )
     for i, lane in enumerate(lanes):
         lane.active = not lane.finished()

@@ -229,6 +229,28 @@ def test_cli_seeds_writes_one_run_folder_per_seed(room, tmp_path, capsys):
     assert (out / "seed-4" / "log.csv").read_bytes() == before and not (out / "seed-5").exists()
 
 
+def test_seeds_split_over_worker_processes_equal_the_lockstep_run(lockstep, room, tmp_path, capsys):
+    # seeds 0 and 1 trained in two spawned processes, one lane each: the files of the two-lane run
+    out = tmp_path / "split"
+    args = ["train", "--seeds", "0-1", "--workers", "2", "--scenario", room, "--episodes", "30", "--max-steps", "12"]
+    args += ["--eps-decay", "0.9", "--checkpoint-every", "10", "--eval-episodes", "0", "--select-every", "10"]
+    args += ["--select-episodes", "30", "--no-compile", "--logger", "none", "--no-progress", "--out", str(out)]
+    assert cli.main(args) == 0
+    assert f"run directory: {out} (2 seeds, 2 processes)" in capsys.readouterr().out
+    for s in (0, 1):
+        for name in RUN_FILES:
+            assert (out / f"seed-{s}" / name).read_bytes() == (lockstep / "same" / f"seed-{s}" / name).read_bytes()
+    # --workers needs seeds to split, and at least one process
+    for bad, message in (
+        (["--seed", "0", "--workers", "2"], "--workers 2: splits the seeds of --seeds over processes"),
+        (["--seeds", "0-1", "--workers", "0"], "--workers 0: must be at least 1"),
+    ):
+        assert cli.main(["train", *bad, "--out", str(tmp_path / "bad")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, err
+    assert not (tmp_path / "bad").exists()
+
+
 def test_lean_loop_refuses_what_it_does_not_implement():
     with pytest.raises(ValueError, match=r"'loop' = 'lean' runs the paper's algorithm; n_step=3 need --loop collector"):
         preset("paper", n_step=3)
