@@ -16,6 +16,7 @@ from marl_nav.policies.descent import DescentPlanner
 from marl_nav.scenario import load_scenario
 
 planner = DescentPlanner()                 # R = 3, shielded
+planner = DescentPlanner(shield_depth=2)   # the shield's two-step look-ahead
 scenario = load_scenario("C", **planner.scenario_overrides)
 ```
 """
@@ -34,12 +35,18 @@ class DescentPlanner(Planner):
 
     name = "descent"
 
-    def __init__(self, radius: int = 3, shield: bool = True):
+    def __init__(self, radius: int = 3, shield: bool = True, shield_depth: int = 1):
+        from marl_nav.policies.shield import DEPTHS
+
         if not isinstance(radius, int) or isinstance(radius, bool) or radius < 1:
             raise ValueError(f"descent planner: radius must be an int >= 1, got {radius!r}")
         if not isinstance(shield, bool):
             raise ValueError(f"descent planner: shield must be True or False, got {shield!r}")
-        self.radius, self.shield = radius, shield
+        if shield_depth not in DEPTHS or isinstance(shield_depth, bool) or (shield_depth == 2 and not shield):
+            raise ValueError(
+                f"descent planner: shield_depth must be one of {DEPTHS} (2 with shield=True), got {shield_depth!r}"
+            )
+        self.radius, self.shield, self.shield_depth = radius, shield, shield_depth
 
     @property
     def scenario_overrides(self) -> dict:
@@ -75,7 +82,7 @@ class DescentPlanner(Planner):
         deltas = action_deltas(5).tolist()
         logits = torch.stack([-field[:, self.radius + dx, self.radius + dy] for dx, dy in deltas], -1)
         if self.shield:
-            return shielded_argmax(logits, features_risk(window, features, FEATURES, 5)).numpy()
+            return shielded_argmax(logits, features_risk(window, features, FEATURES, 5, self.shield_depth)).numpy()
         return logits.argmax(-1).numpy().astype(np.int64)
 
     def act(self, observation: np.ndarray, state=None) -> int:

@@ -18,6 +18,7 @@ from marl_nav.policies.ppo import PPOPlanner
 planner = PPOPlanner()                 # the shipped run
 planner = PPOPlanner("runs/ppo-s0")    # a run directory: its best_model.pt, else model.pt
 planner = PPOPlanner(shield=True)      # vetoed by the one-step shield (marl_nav.policies.shield)
+planner = PPOPlanner(shield_depth=2)   # the shield with its two-step look-ahead (implies shield=True)
 actions = planner.act_batch(observations)  # (B, D) flat local observations -> (B,) int64
 ```
 """
@@ -120,9 +121,9 @@ class PolicyNet(nn.Module):
             logits = mask_logits(logits, self.risk(window, features))
         return logits
 
-    def risk(self, window: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
+    def risk(self, window: torch.Tensor, features: torch.Tensor, depth: int = 1) -> torch.Tensor:
         """The shield's risk of each action (..., n) (`marl_nav.policies.shield.features_risk`)."""
-        return features_risk(window, features, self.layout["features"], self.layout["actions"])
+        return features_risk(window, features, self.layout["features"], self.layout["actions"], depth)
 
     def split(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Flat observations (..., D) -> window (..., C, S, S), features (..., F), as `marl_nav.core.split_local`."""
@@ -173,25 +174,34 @@ def load_actor(path: str | Path) -> PolicyNet:
     return net.eval()
 
 
+def _check_shield(shield, depth) -> None:
+    from marl_nav.policies.shield import DEPTHS
+
+    if not isinstance(shield, bool):
+        raise ValueError(f"ppo planner: shield must be True or False, got {shield!r}")
+    if depth not in DEPTHS or isinstance(depth, bool):
+        raise ValueError(f"ppo planner: shield_depth must be one of {DEPTHS}, got {depth!r}")
+
+
 class PPOPlanner(LearnedLayout, Planner):
     """Greedy policy argmax_a pi(a | s) of a PPO actor (ties: lowest action)."""
 
     name = "ppo"
 
-    def __init__(self, checkpoint: str | Path | None = None, shield: bool = False):
+    def __init__(self, checkpoint: str | Path | None = None, shield: bool = False, shield_depth: int = 1):
         from marl_nav.models import model_file
 
-        if not isinstance(shield, bool):
-            raise ValueError(f"ppo planner: shield must be True or False, got {shield!r}")
+        _check_shield(shield, shield_depth)
         self.checkpoint = model_file(checkpoint if checkpoint is not None else DEFAULT_CHECKPOINT)
         self.net = load_actor(self.checkpoint)
-        self.shield = shield
+        self.shield, self.shield_depth = shield, shield_depth
 
     @classmethod
-    def from_network(cls, net: PolicyNet, shield: bool = False) -> PPOPlanner:
+    def from_network(cls, net: PolicyNet, shield: bool = False, shield_depth: int = 1) -> PPOPlanner:
         """A planner around an in-memory actor (e.g. during training)."""
+        _check_shield(shield, shield_depth)
         planner = cls.__new__(cls)
-        planner.checkpoint, planner.net, planner.shield = None, net, shield
+        planner.checkpoint, planner.net, planner.shield, planner.shield_depth = None, net, shield, shield_depth
         return planner
 
     @property
@@ -224,7 +234,9 @@ class PPOPlanner(LearnedLayout, Planner):
         with torch.no_grad(), single_threaded_torch():
             window, features = self.net.split(torch.from_numpy(obs.reshape(-1, width)))
             logits = self.net(window, features)
-            if self.shield and not self.net.shield:  # a shielded actor has masked its logits already
+            if self.shield_depth == 2:  # its allowed actions are among the one-step shield's: masks compose
+                logits = mask_logits(logits, self.net.risk(window, features, depth=2))
+            elif self.shield and not self.net.shield:  # a shielded actor has masked its logits already
                 logits = mask_logits(logits, self.net.risk(window, features))
         return logits.argmax(-1).numpy().astype(np.int64)
 

@@ -17,6 +17,14 @@ Each action's target cell (the robot's own cell for wait) gets a risk:
 | n >= 1 | a walker can reach the target in this step (within k moves through the window's free cells, other walkers ignored); n = how many walkers stand within k moves (Manhattan) of it |
 | 0 | no walker in the window can reach it |
 
+With `depth=2` (the two-step look-ahead, a play-time option: `--planner-arg ppo:shield_depth=2`,
+`descent:shield_depth=2`) ties in that risk are broken by each action's escape: the lowest risk,
+over every next action from its target, of the cell it leads to, where a walker seen now may
+have taken 2k moves by then (1000 a static cell, 1 a cell some walker can reach within 2k moves,
+0 none). The combined risk is `risk * ESCAPE + escape`, so an action of higher one-step risk is
+never preferred; among equally safe moves the shield keeps those that leave a safe way on (the
+moves into a dead end beside a walker go). It needs a window of radius R >= 2.
+
 Only the actions of the lowest risk present stay allowed; the policy's best allowed action is
 played (`shielded_argmax`), or, for a stochastic actor, its disallowed logits are pushed to
 `-1e9` (`mask_logits`). The shield changes a decision only when a safer action exists. A walker
@@ -41,6 +49,8 @@ import torch
 
 STATIC, WALKERS = 0, 1  # channel order of the local window (marl_nav.core.LOCAL_CHANNELS)
 BLOCKED, OCCUPIED = 1000, 100  # the risk of a static target, of a target a walker stands on
+ESCAPE = BLOCKED + 1  # depth 2: one step of risk outweighs any escape (0, 1 or BLOCKED)
+DEPTHS = (1, 2)
 MASKED = -1e9  # the logit of a disallowed action (finite: entropies stay defined)
 
 
@@ -63,13 +73,18 @@ def reach_steps(window: torch.Tensor, k_max: int) -> torch.Tensor:
     return steps
 
 
-def risk_levels(window: torch.Tensor, k, deltas) -> torch.Tensor:
-    """(B, n) int64 risks (table above) of the n actions `deltas` (n, 2) for windows (B, C, S, S) at speeds k (B,) or one int."""
+def risk_levels(window: torch.Tensor, k, deltas, depth: int = 1) -> torch.Tensor:
+    """(B, n) int64 risks (table above) of the n actions `deltas` (n, 2) for windows (B, C, S, S) at
+    speeds k (B,) or one int; `depth=2` adds the escape (module docstring)."""
     window = torch.as_tensor(window)
     b, side = window.shape[0], window.shape[-1]
     r = side // 2
+    if depth not in DEPTHS:
+        raise ValueError(f"shield: depth must be one of {DEPTHS}, got {depth!r}")
+    if depth == 2 and r < 2:
+        raise ValueError(f"shield: depth 2 looks two cells ahead and needs a window radius >= 2, got {r}")
     k = torch.as_tensor(k, dtype=torch.int64).expand(b)
-    steps = reach_steps(window, int(k.max()) if b else 0)
+    steps = reach_steps(window, depth * int(k.max()) if b else 0)
     walkers = window[:, WALKERS] > 0.5
     grid = torch.arange(side)
     risk = torch.zeros((b, len(deltas)), dtype=torch.int64)
@@ -81,10 +96,22 @@ def risk_levels(window: torch.Tensor, k, deltas) -> torch.Tensor:
         level = torch.where(reach <= k, near.clamp(min=1), 0)
         level = torch.where(reach == 0, OCCUPIED, level)
         risk[:, a] = torch.where(window[:, STATIC, tx, ty] > 0.5, BLOCKED, level)
-    return risk
+    if depth == 1:
+        return risk
+    moves = torch.as_tensor(deltas, dtype=torch.int64).tolist()
+    escape = torch.full_like(risk, BLOCKED)
+    for a, (dx, dy) in enumerate(moves):
+        for ex, ey in moves:
+            cx, cy = r + dx + ex, r + dy + ey
+            level = torch.where(steps[:, cx, cy] <= 2 * k, 1, 0)
+            level = torch.where(window[:, STATIC, cx, cy] > 0.5, BLOCKED, level)
+            escape[:, a] = torch.minimum(escape[:, a], level)
+    return risk * ESCAPE + escape
 
 
-def features_risk(window: torch.Tensor, features: torch.Tensor, feature_names, n_actions: int) -> torch.Tensor:
+def features_risk(
+    window: torch.Tensor, features: torch.Tensor, feature_names, n_actions: int, depth: int = 1
+) -> torch.Tensor:
     """`risk_levels` of the n-action set with free leading dims: window (..., C, S, S), features
     (..., F) named `feature_names` (k from "speed" = k / 16; 1 without it) -> (..., n)."""
     from marl_nav.core import action_deltas
@@ -93,7 +120,7 @@ def features_risk(window: torch.Tensor, features: torch.Tensor, feature_names, n
     k = 1  # without observe_speed the shield assumes 1x
     if "speed" in names:
         k = torch.round(features[..., names.index("speed")] * 16).to(torch.int64).reshape(-1)
-    risk = risk_levels(window.reshape(-1, *window.shape[-3:]), k, action_deltas(n_actions))
+    risk = risk_levels(window.reshape(-1, *window.shape[-3:]), k, action_deltas(n_actions), depth)
     return risk.reshape(*lead, -1)
 
 

@@ -7,7 +7,16 @@ import torch
 import marl_nav
 from marl_nav import core
 from marl_nav.policies.ppo import PolicyNet, PPOPlanner, load_actor, ppo_payload
-from marl_nav.policies.shield import BLOCKED, MASKED, OCCUPIED, reach_steps, risk_levels, shielded_argmax
+from marl_nav.policies.shield import (
+    BLOCKED,
+    ESCAPE,
+    MASKED,
+    OCCUPIED,
+    allowed,
+    reach_steps,
+    risk_levels,
+    shielded_argmax,
+)
 
 FIVE = core.action_deltas(5)  # 0 right, 1 left, 2 up, 3 down, 4 wait
 
@@ -62,6 +71,43 @@ def test_the_lowest_risk_wins():
     assert shielded_argmax(torch.tensor([[0.0, 0.0, 3.0, 0.0, 9.0]]), risk).tolist() == [2]  # the policy's best move
 
 
+def test_two_step_look_ahead_vetoes_a_dead_end_beside_a_walker():
+    # R = 2: a walker left of the robot ([1, 2]); right of the robot a dead end ([3, 2], walls at
+    # [4, 2], [3, 3], [3, 1]). One step ahead right, up and down are all safe (risk 0); two steps
+    # ahead the dead end's every way on (back, or waiting in it) is within the walker's 2 moves,
+    # while up and down each lead on to a cell 3 moves from it.
+    w = window(5, walls=[(4, 2), (3, 3), (3, 1)], walkers=[(1, 2)])
+    one = risk_levels(w, 1, FIVE)
+    assert one.tolist() == [[0, OCCUPIED, 0, 0, 1]]
+    two = risk_levels(w, 1, FIVE, depth=2)
+    # risk * ESCAPE + escape: right escapes only to reachable cells (1); up, down to a safe one (0);
+    # left (occupied) and wait (one walker next to the robot) lead only to reachable cells
+    assert two.tolist() == [[1, OCCUPIED * ESCAPE + 1, 0, 0, 1 * ESCAPE + 1]]
+    assert allowed(one).tolist() == [[True, False, True, True, False]]
+    assert allowed(two).tolist() == [[False, False, True, True, False]]
+    prefers_right = torch.tensor([[9.0, 0.0, 1.0, 2.0, 0.0]])
+    assert shielded_argmax(prefers_right, one).tolist() == [0]
+    assert shielded_argmax(prefers_right, two).tolist() == [3]  # its best move that leaves a way on
+    # the escape never outweighs one step of risk: at k = 2 the walker reaches everything one step ahead
+    assert torch.equal(
+        allowed(risk_levels(w, 2, FIVE, depth=2)) & ~allowed(risk_levels(w, 2, FIVE)),
+        torch.zeros(1, 5, dtype=torch.bool),
+    )
+    with pytest.raises(ValueError, match="depth 2 looks two cells ahead and needs a window radius >= 2, got 1"):
+        risk_levels(window(3), 1, FIVE, depth=2)
+    with pytest.raises(ValueError, match=r"depth must be one of \(1, 2\), got 3"):
+        risk_levels(w, 1, FIVE, depth=3)
+
+
+def test_two_step_allowed_actions_are_among_the_one_step_shields():
+    rng = np.random.default_rng(2)
+    w = torch.from_numpy((rng.random((300, 3, 7, 7)) < 0.15).astype(np.float32))
+    k = torch.from_numpy(rng.integers(1, 4, 300))
+    one, two = allowed(risk_levels(w, k, FIVE)), allowed(risk_levels(w, k, FIVE, depth=2))
+    assert not (two & ~one).any()  # a refinement: never an action the one-step shield vetoes
+    assert two.any(-1).all() and (two != one).any()  # always a move left; and the look-ahead changed some
+
+
 def test_speed_is_read_per_env_and_batches_match_single_windows():
     rng = np.random.default_rng(0)
     w = torch.from_numpy((rng.random((32, 3, 7, 7)) < 0.15).astype(np.float32))
@@ -97,6 +143,32 @@ def test_shielded_network_masks_and_the_planner_shield_matches_it(tmp_path):
     assert load_actor(tmp_path / "model.pt").shield
 
 
+def test_planner_two_step_shield_plays_its_allowed_actions_over_any_actor():
+    layout = LAYOUT | {"window_radius": 2}
+    torch.manual_seed(0)
+    plain = PolicyNet(layout, 5, (8,))
+    shielded = PolicyNet(layout, 5, (8,), shield=True)  # trained under the one-step shield
+    shielded.load_state_dict(plain.state_dict())
+    rng = np.random.default_rng(3)
+    cells = (rng.random((300, 3, 5, 5)) < 0.2).astype(np.float32)
+    speed = rng.integers(1, 4, (300, 1))
+    features = np.concatenate([rng.uniform(-1, 1, (300, 4)), speed / 16], 1).astype(np.float32)
+    obs = np.concatenate([cells.reshape(300, -1), features], 1)
+    played = PPOPlanner.from_network(plain, shield_depth=2).act_batch(obs)
+    assert np.array_equal(played, PPOPlanner.from_network(shielded, shield_depth=2).act_batch(obs))
+    two = allowed(risk_levels(torch.from_numpy(cells), torch.from_numpy(speed[:, 0]), FIVE, depth=2)).numpy()
+    assert two[np.arange(300), played].all()
+    assert not np.array_equal(played, PPOPlanner.from_network(plain, shield=True).act_batch(obs))
+
+
+def test_descent_two_step_shield_needs_the_shield():
+    from marl_nav.policies.descent import DescentPlanner
+
+    assert DescentPlanner(shield_depth=2).shield_depth == 2
+    with pytest.raises(ValueError, match=r"shield_depth must be one of \(1, 2\) \(2 with shield=True\), got 2"):
+        DescentPlanner(shield=False, shield_depth=2)
+
+
 def test_shield_in_episodes_cuts_collisions():
     # the shipped actor with and without the play-time shield, 60 episodes of C: never more collisions
     from marl_nav.evaluation import eval_seeds, run_episodes
@@ -112,3 +184,5 @@ def test_shield_in_episodes_cuts_collisions():
 def test_planner_refuses_a_non_bool_shield():
     with pytest.raises(ValueError, match="shield must be True or False, got 'yes'"):
         PPOPlanner(shield="yes")
+    with pytest.raises(ValueError, match=r"ppo planner: shield_depth must be one of \(1, 2\), got 3"):
+        PPOPlanner(shield_depth=3)
