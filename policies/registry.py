@@ -57,19 +57,19 @@ def _robust(checkpoint: str | None = None) -> Planner:
 PLANNERS["robust"] = _robust
 
 
-def _ppo(checkpoint: str | None = None, shield: bool = False) -> Planner:
+def _ppo(checkpoint: str | None = None, shield: bool = False, shield_depth: int = 1) -> Planner:
     from marl_nav.policies.ppo import PPOPlanner  # torch only when asked for
 
-    return PPOPlanner(checkpoint, shield)
+    return PPOPlanner(checkpoint, shield, shield_depth)
 
 
 PLANNERS["ppo"] = _ppo
 
 
-def _descent(radius: int = 3, shield: bool = True) -> Planner:
+def _descent(radius: int = 3, shield: bool = True, shield_depth: int = 1) -> Planner:
     from marl_nav.policies.descent import DescentPlanner  # its shield needs torch
 
-    return DescentPlanner(radius, shield)
+    return DescentPlanner(radius, shield, shield_depth)
 
 
 PLANNERS["descent"] = _descent
