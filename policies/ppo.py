@@ -194,6 +194,11 @@ class PPOPlanner(LearnedLayout, Planner):
         _check_shield(shield, shield_depth)
         self.checkpoint = model_file(checkpoint if checkpoint is not None else DEFAULT_CHECKPOINT)
         self.net = load_actor(self.checkpoint)
+        if shield_depth == 2 and self.net.layout["window_radius"] < 2:
+            raise ValueError(
+                f"ppo planner {self.checkpoint}: shield_depth=2 needs a window radius >= 2, the actor reads"
+                f" {self.net.layout['window_radius']}"
+            )
         self.shield, self.shield_depth = shield, shield_depth
 
     @classmethod

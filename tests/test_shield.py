@@ -141,6 +141,8 @@ def test_shielded_network_masks_and_the_planner_shield_matches_it(tmp_path):
     assert not lowest.numpy()[np.arange(200), unshielded_play].all()  # the shield changed some decisions
     torch.save(ppo_payload(shielded), tmp_path / "model.pt")
     assert load_actor(tmp_path / "model.pt").shield
+    with pytest.raises(ValueError, match="shield_depth=2 needs a window radius >= 2, the actor reads 1"):
+        PPOPlanner(tmp_path / "model.pt", shield_depth=2)
 
 
 def test_planner_two_step_shield_plays_its_allowed_actions_over_any_actor():
