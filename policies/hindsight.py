@@ -29,6 +29,12 @@ goal can only be reached by a detour longer than `slack` extra steps counts as a
 actions has reached the goal or died, so the cap only bounds the rare futures in which some
 action survives without reaching the goal (docs/baselines.md measures its effect).
 
+**Sensing radius.** With `radius=R` (`--planner-arg hindsight:radius=3`) it senses only the
+walkers within the (2R+1) x (2R+1) window around the robot (Chebyshev distance <= R, the local
+observation's window): the others are left out of every sampled future, as if absent. It still
+knows the static map and the walkers' law of motion. This is the reference for a navigator that
+sees walkers only in that window (docs/results.md, the speed targets).
+
 It plays every action set (`actions` 4, 5, 8, 9: the candidates are the set's actions, moved by
 the core's move rule, wait and the no-corner-cutting rule included) and the collision readings
 "swept" and "end" (the sweep checks the sub-steps the reading checks). Refused with a one-line
@@ -70,8 +76,13 @@ class HindsightConfig:
 
     samples: int = 64  # M sampled futures of the walkers per step
     slack: int | None = 24  # horizon cap: H = min(max_steps - t, d + slack); None: no cap
+    radius: int | None = None  # walkers sensed: within this Chebyshev distance of the robot; None: all
 
     def __post_init__(self):
+        if self.radius is not None and not (
+            isinstance(self.radius, int) and not isinstance(self.radius, bool) and self.radius >= 1
+        ):
+            raise ValueError(f"hindsight: radius must be an integer >= 1 or None, got {self.radius!r}")
         if not (isinstance(self.samples, int) and self.samples >= 1):
             raise ValueError(f"hindsight: samples must be an integer >= 1, got {self.samples!r}")
         if self.slack is not None and not (isinstance(self.slack, int) and self.slack >= 0):
@@ -93,8 +104,8 @@ class HindsightPlanner(Planner):
 
     name = "hindsight"
 
-    def __init__(self, samples: int = 64, slack: int | None = 24):
-        self.config = HindsightConfig(samples=samples, slack=slack)
+    def __init__(self, samples: int = 64, slack: int | None = 24, radius: int | None = None):
+        self.config = HindsightConfig(samples=samples, slack=slack, radius=radius)
         self.last_scores: Scores | None = None
 
     def reset(self, scenario, state, seed: int) -> None:
@@ -117,9 +128,23 @@ class HindsightPlanner(Planner):
             return remaining
         return max(1, min(remaining, d + self.config.slack))
 
+    def sensed(self, state):
+        """The state as the planner senses it: with `radius`, a copy whose walkers farther than
+        `radius` (Chebyshev) from the robot are parked at `core.ABSENT`."""
+        if self.config.radius is None:
+            return state
+        walkers, robot = state.obstacles[0], state.robot[0]
+        far = (walkers[:, 0] >= 0) & (np.abs(walkers - robot).max(axis=1) > self.config.radius)
+        if not far.any():
+            return state
+        seen = state.index(0)
+        seen.obstacles[0, far] = seen.previous[0, far] = core.ABSENT
+        return seen
+
     def act(self, observation, state) -> int:
         m, n_actions = self.config.samples, self.tables.shape[1]
         horizon = self.horizon(state)
+        state = self.sensed(state)
         keys = self.rng.integers(0, 2**64, size=m, dtype=np.uint64)  # each future's own noise
         if type(self.policy) in _COMPILED:
             wins, steps, survived = self._sweep_compiled(state, keys, horizon)

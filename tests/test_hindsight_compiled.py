@@ -37,3 +37,36 @@ def test_compiled_sweep_equals_the_batched_one(name, overrides):
     for seed in (0, 1):
         run_episode(env, planner, seed)
     assert planner.checked > 0
+
+
+@pytest.mark.parametrize(("name", "overrides"), [("B", {"speed": 3, "actions": 5}), ("train", {"n_obstacles": [2, 8]})])
+def test_compiled_sweep_equals_the_batched_one_with_a_sensing_radius(name, overrides):
+    env = marl_nav.parallel_env(name, **overrides)
+    planner = Both(samples=8, radius=2)
+    planner.checked = 0
+    for seed in (0, 1):
+        run_episode(env, planner, seed)
+    assert planner.checked > 0
+
+
+def test_a_sensing_radius_leaves_the_far_walkers_out():
+    from marl_nav.core import ABSENT
+
+    scenario = marl_nav.load_scenario("B")
+    state = scenario.initial_state(np.array([5]))
+    state.robot[0] = (7, 7)
+    state.obstacles[0, :3] = [(7, 9), (10, 7), (4, 5)]  # Chebyshev 2, 3, 3 from the robot
+    planner = HindsightPlanner(radius=2)
+    seen = planner.sensed(state)
+    assert seen.obstacles[0, 0].tolist() == [7, 9] and seen is not state
+    assert all(tuple(w) == ABSENT for w in seen.obstacles[0, 1:3].tolist())
+    far = [tuple(w) for w in state.obstacles[0, 3:].tolist()]
+    kept = [tuple(w) for w in seen.obstacles[0, 3:].tolist()]
+    assert all(
+        k == w if max(abs(w[0] - 7), abs(w[1] - 7)) <= 2 else k == ABSENT for w, k in zip(far, kept, strict=True)
+    )
+    assert state.obstacles[0, 1].tolist() == [10, 7]  # the real state is untouched
+    assert HindsightPlanner(radius=3).sensed(state).obstacles[0, 1].tolist() == [10, 7]
+    assert HindsightPlanner().sensed(state) is state
+    with pytest.raises(ValueError, match="hindsight: radius must be an integer >= 1 or None, got 0"):
+        HindsightPlanner(radius=0)
