@@ -31,9 +31,12 @@ action survives without reaching the goal (docs/baselines.md measures its effect
 
 **Sensing radius.** With `radius=R` (`--planner-arg hindsight:radius=3`) it senses only the
 walkers within the (2R+1) x (2R+1) window around the robot (Chebyshev distance <= R, the local
-observation's window): the others are left out of every sampled future, as if absent. It still
-knows the static map and the walkers' law of motion. This is the reference for a navigator that
-sees walkers only in that window (docs/results.md, the speed targets).
+observation's window). With `unseen="absent"` (the default) the others are left out of every
+sampled future, as if there were none; with `unseen="uniform"` each sampled future places each of
+them on a cell drawn uniformly from the free cells outside the window (not a wall, not the goal,
+which walkers never enter): it knows how many walkers there are, not where the unseen ones are.
+It still knows the static map and the walkers' law of motion. These are the references for a
+navigator that sees walkers only in that window (docs/results.md, the speed targets).
 
 It plays every action set (`actions` 4, 5, 8, 9: the candidates are the set's actions, moved by
 the core's move rule, wait and the no-corner-cutting rule included) and the collision readings
@@ -68,6 +71,7 @@ from marl_nav.policies.planner import Planner
 from marl_nav.policies.reach import RobotMoves, advance, advance_listed
 
 _SALT = 0x48494E44  # the planner's own stream: default_rng([episode seed, _SALT])
+UNSEEN = ("absent", "uniform")
 
 
 @dataclass(frozen=True)
@@ -77,8 +81,11 @@ class HindsightConfig:
     samples: int = 64  # M sampled futures of the walkers per step
     slack: int | None = 24  # horizon cap: H = min(max_steps - t, d + slack); None: no cap
     radius: int | None = None  # walkers sensed: within this Chebyshev distance of the robot; None: all
+    unseen: str = "absent"  # with a radius, the walkers not sensed: "absent", or "uniform" outside the window
 
     def __post_init__(self):
+        if self.unseen not in UNSEEN:
+            raise ValueError(f"hindsight: unseen must be one of {', '.join(UNSEEN)}, got {self.unseen!r}")
         if self.radius is not None and not (
             isinstance(self.radius, int) and not isinstance(self.radius, bool) and self.radius >= 1
         ):
@@ -104,8 +111,8 @@ class HindsightPlanner(Planner):
 
     name = "hindsight"
 
-    def __init__(self, samples: int = 64, slack: int | None = 24, radius: int | None = None):
-        self.config = HindsightConfig(samples=samples, slack=slack, radius=radius)
+    def __init__(self, samples: int = 64, slack: int | None = 24, radius: int | None = None, unseen: str = "absent"):
+        self.config = HindsightConfig(samples=samples, slack=slack, radius=radius, unseen=unseen)
         self.last_scores: Scores | None = None
 
     def reset(self, scenario, state, seed: int) -> None:
@@ -128,32 +135,57 @@ class HindsightPlanner(Planner):
             return remaining
         return max(1, min(remaining, d + self.config.slack))
 
+    def far(self, state) -> np.ndarray:
+        """(K,) bool: the walkers on the grid that the planner does not sense (none without `radius`)."""
+        walkers = state.obstacles[0]
+        if self.config.radius is None:
+            return np.zeros(len(walkers), dtype=bool)
+        return (walkers[:, 0] >= 0) & (np.abs(walkers - state.robot[0]).max(axis=1) > self.config.radius)
+
     def sensed(self, state):
         """The state as the planner senses it: with `radius`, a copy whose walkers farther than
         `radius` (Chebyshev) from the robot are parked at `core.ABSENT`."""
-        if self.config.radius is None:
-            return state
-        walkers, robot = state.obstacles[0], state.robot[0]
-        far = (walkers[:, 0] >= 0) & (np.abs(walkers - robot).max(axis=1) > self.config.radius)
+        far = self.far(state)
         if not far.any():
             return state
         seen = state.index(0)
         seen.obstacles[0, far] = seen.previous[0, far] = core.ABSENT
         return seen
 
+    def future_walkers(self, state, m: int) -> np.ndarray:
+        """(M, K, 2) int64: the walkers' cells each sampled future starts from. The sensed ones as
+        they are; with `unseen="uniform"` each unsensed one on a free cell outside the window,
+        drawn per future from the planner's stream; else parked at `core.ABSENT`."""
+        far = self.far(state)
+        starts = np.repeat(state.obstacles[:1], m, axis=0)
+        if not far.any():
+            return starts
+        if self.config.unseen == "absent":
+            starts[:, far] = core.ABSENT
+            return starts
+        r, (rx, ry), (gx, gy) = self.config.radius, state.robot[0], state.goal[0]
+        xs, ys = np.nonzero(~state.walls[0])
+        outside = (np.maximum(np.abs(xs - rx), np.abs(ys - ry)) > r) & ~((xs == gx) & (ys == gy))
+        cells = np.stack([xs[outside], ys[outside]], axis=1)
+        if len(cells) == 0:
+            starts[:, far] = core.ABSENT
+            return starts
+        starts[:, far] = cells[self.rng.integers(0, len(cells), size=(m, int(far.sum())))]
+        return starts
+
     def act(self, observation, state) -> int:
         m, n_actions = self.config.samples, self.tables.shape[1]
         horizon = self.horizon(state)
-        state = self.sensed(state)
         keys = self.rng.integers(0, 2**64, size=m, dtype=np.uint64)  # each future's own noise
+        starts = self.future_walkers(state, m)
         if type(self.policy) in _COMPILED:
-            wins, steps, survived = self._sweep_compiled(state, keys, horizon)
+            wins, steps, survived = self._sweep_compiled(state, keys, horizon, starts)
         else:
-            wins, steps, survived = self._sweep(state, keys, horizon)
+            wins, steps, survived = self._sweep(state, keys, horizon, starts)
         self.last_scores = Scores(wins, steps, survived, horizon)
         return int(max(range(n_actions), key=lambda a: (wins[a], -steps[a], survived[a], -a)))
 
-    def _sweep_compiled(self, state, keys: np.ndarray, horizon: int):
+    def _sweep_compiled(self, state, keys: np.ndarray, horizon: int, starts: np.ndarray | None = None):
         """`_sweep` in one compiled call, for the scripted behaviours it knows (`_COMPILED`): the
         same rules (`core.dynamics.move_walkers`, `core.rng.noise_entry`, `walk_move`,
         `reach.advance_listed`), future by future, without building the walkers' observations."""
@@ -163,19 +195,24 @@ class HindsightPlanner(Planner):
         wins = np.zeros(n_actions, dtype=np.int64)
         steps = np.zeros(n_actions, dtype=np.int64)
         survived = np.full(n_actions, horizon * len(keys), dtype=np.int64)
+        if starts is None:
+            starts = np.repeat(state.obstacles[:1], len(keys), axis=0)
         _futures_kernel(
-            state.walls[0], state.goal[0, 0], state.goal[0, 1], state.obstacles[0], keys, int(state.t[0]),
+            state.walls[0], state.goal[0, 0], state.goal[0, 1], starts, keys, int(state.t[0]),
             int(env_speed(state.speed, 0, k)), k, _COMPILED[type(self.policy)], instants, self.tables[0],
             int(self.goals[0]), self.height, self.moves.flat(state.robot[0]), horizon, wins, steps, survived,
         )  # fmt: skip
         return wins, steps, survived
 
-    def _sweep(self, state, keys: np.ndarray, horizon: int):
-        """(wins, steps, survived) per action over the futures of `keys`, with the core's batched
-        calls and the obstacle policy's own `__call__` (any robot-independent behaviour)."""
+    def _sweep(self, state, keys: np.ndarray, horizon: int, starts: np.ndarray | None = None):
+        """(wins, steps, survived) per action over the futures of `keys` (walkers from `starts`,
+        (M, K, 2); default: where they are), with the core's batched calls and the obstacle
+        policy's own `__call__` (any robot-independent behaviour)."""
         m, (n_actions, cells) = len(keys), self.tables.shape[1:]
         futures = state.index(np.zeros(m, dtype=np.int64))  # M copies of the state ...
         futures.key[:] = keys  # ... each with its own noise
+        if starts is not None:
+            futures.obstacles[:] = futures.previous[:] = starts
         everything = (1 << n_actions) - 1
         alive = np.zeros((m, cells), dtype=np.uint16)
         alive[:, state.robot[0, 0] * self.height + state.robot[0, 1]] = everything
@@ -222,11 +259,11 @@ def _futures_kernel(
     sweep stops when none of all futures' is: the later layers change no tally). Adds to wins,
     steps and subtracts from survived, (A,) each."""
     n_actions, cells = table.shape
-    n = obstacles.shape[0]
+    n = obstacles.shape[1]  # obstacles: (M, K, 2), the walkers' cells each future starts from
     everything = (1 << n_actions) - 1
     present = 0  # walkers on the grid (the noise lanes; absent ones never move)
     for i in range(n):
-        if obstacles[i, 0] >= 0:
+        if obstacles[0, i, 0] >= 0:
             present += 1
     pos = np.empty((n, 2), dtype=np.int64)
     submoves = np.full((n, k), 4, dtype=np.int64)  # Stationary: always stay
@@ -238,7 +275,7 @@ def _futures_kernel(
     occupied = np.zeros(cells, dtype=np.bool_)
     for f in range(keys.shape[0]):
         for i in range(n):
-            pos[i, 0], pos[i, 1] = obstacles[i, 0], obstacles[i, 1]
+            pos[i, 0], pos[i, 1] = obstacles[f, i, 0], obstacles[f, i, 1]
         alive[start] = everything
         listed[0], count = start, 1
         pending = np.int64(everything)
