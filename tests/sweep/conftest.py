@@ -11,6 +11,8 @@ EXAMPLES = Path(__file__).resolve().parents[2] / "docs" / "examples" / "sweeps"
 # 3 seeds of the paper preset (one seed group), 60 short episodes (checkpoints every 10), then 10
 # test episodes for the trained network and for A*: a fraction of a second of training, so that
 # the tests' time is mostly their processes' start-up (each imports torch and TorchRL).
+# 150 episodes: after the first checkpoint (episode 10) a cell trains for long enough that a test's
+# watcher, polling beside a loaded machine, kills its worker before it finishes (test_backends.py)
 TINY = """
 name = "tiny-test"
 
@@ -20,7 +22,7 @@ seed = [0, 1, 2]
 [train]
 scenario = "strip.toml"
 max_steps = 12
-episodes = 60
+episodes = 150
 eps_decay = 0.9
 checkpoint_every = 10
 select_every = 0

@@ -119,7 +119,7 @@ def test_the_local_backend_writes_what_the_lockstep_trainer_writes(local, tiny_s
     `marl-nav train --preset paper --seeds 0-2`, byte for byte."""
     out, _ = local
     cfg = tiny_sweep.cells[0].config
-    flags = ["--scenario", cfg.scenario, "--max-steps", "12", "--episodes", "60", "--eps-decay", "0.9"]
+    flags = ["--scenario", cfg.scenario, "--max-steps", "12", "--episodes", "150", "--eps-decay", "0.9"]
     flags += ["--checkpoint-every", "10", "--select-every", "0", "--eval-episodes", "0", "--no-compile", "--no-figures"]
     assert (
         cli.main(["train", "--preset", "paper", "--seeds", "0-2", "--out", str(tmp_path), "--no-progress", *flags]) == 0
@@ -134,7 +134,7 @@ def test_a_sweeps_logger_reaches_every_lane_so_tensorboard_shows_the_runs_side_b
     pytest.importorskip("tensorboard")
     from tensorboard.backend.event_processing.event_multiplexer import EventMultiplexer
 
-    text = TINY.replace("episodes = 60", "episodes = 12").replace("[train]\n", '[train]\nlogger = "tensorboard"\n')
+    text = TINY.replace("episodes = 150", "episodes = 12").replace("[train]\n", '[train]\nlogger = "tensorboard"\n')
     sweep = parse_sweep(text, base=EXAMPLES)
     run_seed_group(str(tmp_path), SeedGroup(tuple(sweep.cells)), None)  # in this process: seconds
     runs = EventMultiplexer().AddRunsFromDirectory(str(tmp_path / "cells")).Reload().Runs()
