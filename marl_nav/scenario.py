@@ -20,6 +20,7 @@ S..............
 [obstacles]
 policy = "random_walk"   # obstacle behaviour, a name from marl_nav.policies.OBSTACLE_POLICIES
 speed = 1                # k sub-moves per robot step; [lo, hi]: k drawn per episode (variable speed)
+# speed_weights = [5, 1]  # optional, with a range: the draw's weight of each speed lo..hi (default uniform)
 positions = [[5, 1]]     # optional: more dynamic obstacles' start cells, besides the map's 'o'
 
 [rewards]                # paper eq. 3
@@ -119,6 +120,9 @@ class Scenario:
     obstacle_policy: str = "random_walk"
     speed: int = 1  # k; with a speed range its largest
     speed_range: tuple[int, int] | None = None  # (lo, hi): k drawn per episode (State.speed)
+    speed_weights: tuple[float, ...] | None = (
+        None  # with a range: the draw's weight of lo, lo+1, ..., hi (uniform: None)
+    )
     max_steps: int = 200
     lidar_range: int = 3
     diagonals: bool = False  # beyond the paper: the robot also senses walkers on its 4 diagonal cells
@@ -187,6 +191,9 @@ class Scenario:
                 raise ScenarioError(f"{where}: override {key!r} is unknown; allowed: {', '.join(sorted(allowed))}")
         if "speed" in overrides:
             overrides["speed"], overrides["speed_range"] = _number_or_range(where, "speed", overrides["speed"])
+            overrides.setdefault("speed_weights", None)  # another speed drops the old range's weights
+        if overrides.get("speed_weights") is not None:
+            overrides["speed_weights"] = _speed_weights(where, "speed_weights", overrides["speed_weights"])
         task = {k: overrides.pop(k) for k in GENERATOR_OVERRIDES if k in overrides}
         if task:
             if self.generator is None:
@@ -245,7 +252,7 @@ class Scenario:
         else:
             state = concat_states([self._generate(params, key) for key in keys])
         if self.speed_range is not None:
-            state.speed[:] = draw_in_range(keys, SPEED_SALT, self.speed_range)
+            state.speed[:] = draw_in_range(keys, SPEED_SALT, self.speed_range, self.speed_weights)
         return state
 
     @cached_property
@@ -311,10 +318,15 @@ def task_uniform(keys: np.ndarray, salt: int) -> np.ndarray:
     return key_uniform(keys, salt)
 
 
-def draw_in_range(keys: np.ndarray, salt: int, bounds: tuple[int, int]) -> np.ndarray:
-    """(B,) int64: lo + floor(u (hi - lo + 1)) with u = `task_uniform(keys, salt)`, uniform over lo..hi."""
+def draw_in_range(keys: np.ndarray, salt: int, bounds: tuple[int, int], weights=None) -> np.ndarray:
+    """(B,) int64: lo + floor(u (hi - lo + 1)) with u = `task_uniform(keys, salt)`, uniform over lo..hi;
+    with `weights` (one per value of lo..hi), the value whose cumulative share first exceeds u."""
     lo, hi = bounds
-    return lo + np.minimum((task_uniform(keys, salt) * (hi - lo + 1)).astype(np.int64), hi - lo)
+    u = task_uniform(keys, salt)
+    if weights is None:
+        return lo + np.minimum((u * (hi - lo + 1)).astype(np.int64), hi - lo)
+    cumulative = np.cumsum(np.asarray(weights, dtype=np.float64))
+    return lo + np.minimum(np.searchsorted(cumulative / cumulative[-1], u, side="right"), hi - lo)
 
 
 def start_goal_candidates(walls: np.ndarray, distance: int) -> tuple[np.ndarray, np.ndarray]:
@@ -407,9 +419,9 @@ WORLD_FIELDS = (
 # The randomized-task fields of the [generator] table an override may set (by their own names).
 GENERATOR_OVERRIDES = ("n_obstacles", "random_start_goal", "min_start_goal_distance")
 # What `Scenario.with_overrides` (and so every env's **overrides) may replace.
-OVERRIDES = frozenset({"speed", "obstacle_policy", "rewards", *WORLD_FIELDS, *GENERATOR_OVERRIDES})
+OVERRIDES = frozenset({"speed", "speed_weights", "obstacle_policy", "rewards", *WORLD_FIELDS, *GENERATOR_OVERRIDES})
 _TABLES = {"obstacles", "rewards", "generator"}
-_OBSTACLES = {"policy": str, "speed": (int, list), "positions": list}
+_OBSTACLES = {"policy": str, "speed": (int, list), "speed_weights": list, "positions": list}
 _GENERATOR = {
     "wall_density": (list, float, int),
     "n_obstacles": (int, list),
@@ -509,6 +521,7 @@ def parse_scenario(text: str, source: str = "<memory>") -> Scenario:
         obstacle_policy=_policy_spec(source, obstacles_table.get("policy", "random_walk")),
         speed=speed,
         speed_range=speed_range,
+        speed_weights=_speed_weights(source, "obstacles.speed_weights", obstacles_table.get("speed_weights")),
         max_steps=doc.get("max_steps", 200),
         lidar_range=doc.get("lidar_range", 3),
         **_world(doc),
@@ -765,6 +778,18 @@ def _is_int(value) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
+def _speed_weights(source: str, field_: str, value) -> tuple[float, ...] | None:
+    """A list of weights >= 0 (numbers, not all 0), or None."""
+    if value is None:
+        return None
+    ok = isinstance(value, (list, tuple)) and all(
+        isinstance(w, (int, float)) and not isinstance(w, bool) and math.isfinite(w) and w >= 0 for w in value
+    )
+    if not ok or not any(w > 0 for w in value):
+        raise ScenarioError(f"{source}: field '{field_}': must be a list of numbers >= 0, not all 0, got {value!r}")
+    return tuple(float(w) for w in value)
+
+
 def _check_values(s: Scenario, where: str | None = None) -> None:
     """Range checks; `where` names the file (and any overrides) in messages."""
     from marl_nav.policies import OBSTACLE_POLICIES
@@ -776,6 +801,17 @@ def _check_values(s: Scenario, where: str | None = None) -> None:
         raise ScenarioError(
             f"{src}: field 'obstacles.speed': a range [lo, hi] must have 1 <= lo < hi <= {MAX_SPEED}, got {list(s.speed_range)!r}"
         )
+    if s.speed_weights is not None:
+        values = None if s.speed_range is None else s.speed_range[1] - s.speed_range[0] + 1
+        if len(s.speed_weights) != values:
+            want = (
+                "a speed range [lo, hi]"
+                if values is None
+                else f"{values} weights, one per speed {s.speed_range[0]}..{s.speed_range[1]}"
+            )
+            raise ScenarioError(
+                f"{src}: field 'obstacles.speed_weights': needs {want}, got {len(s.speed_weights)} weights"
+            )
     if not (_is_int(s.max_steps) and s.max_steps >= 1):
         raise ScenarioError(f"{src}: field 'max_steps': must be an integer >= 1, got {s.max_steps!r}")
     side = max(s.width, s.height)

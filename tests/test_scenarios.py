@@ -87,7 +87,10 @@ CASES = [
     (
         "unknown key in [obstacles]",
         sub(TINY, "speed = 1", "speed = 1\nsped = 2"),
-        ["unknown field 'obstacles.sped'", "allowed: obstacles.policy, obstacles.speed, obstacles.positions"],
+        [
+            "unknown field 'obstacles.sped'",
+            "allowed: obstacles.policy, obstacles.speed, obstacles.speed_weights, obstacles.positions",
+        ],
     ),
     (
         "unknown key in [rewards]",

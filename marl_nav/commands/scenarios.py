@@ -73,7 +73,8 @@ def summary(s: Scenario) -> dict[str, str]:
         "static": static,
         "dynamic": _drawn(s.n_obstacles, s.generator.n_obstacles_range if s.generator else None),
         "path": path,
-        "speed": _drawn(s.speed, s.speed_range),
+        "speed": _drawn(s.speed, s.speed_range)
+        + (f" (weights {':'.join(f'{w:g}' for w in s.speed_weights)})" if s.speed_weights else ""),
         "policy": s.obstacle_policy,
         "description": s.description,
     }

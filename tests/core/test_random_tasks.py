@@ -53,6 +53,43 @@ def test_the_draws_are_the_documented_functions_of_the_seed():
         assert tuple(state.robot[b]) == tuple(start) and tuple(state.goal[b]) == tuple(goal)
 
 
+def test_weighted_speeds_follow_the_documented_draw_and_their_shares():
+    # speed_weights [5, 1, 1, 1, 1, 1]: k = the first value whose cumulative share exceeds u
+    scenario = marl_nav.load_scenario("train", **RANDOM, speed_weights=[5, 1, 1, 1, 1, 1])
+    assert scenario.speed_weights == (5.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+    seeds = list(range(40))
+    state = scenario.initial_state(seeds)
+    bounds = np.cumsum([5, 1, 1, 1, 1, 1]) / 10
+    for b, seed in enumerate(seeds):
+        assert state.speed[b] == 1 + int(np.searchsorted(bounds, uniform(seed, SPEED_SALT), side="right"))
+    speeds = scenario.initial_state(np.arange(20000)).speed
+    shares = np.bincount(speeds, minlength=7)[1:] / len(speeds)
+    assert abs(shares[0] - 0.5) < 0.02 and np.all(np.abs(shares[1:] - 0.1) < 0.01), shares
+    # the other draws do not move: the same starts, goals and walker counts as without weights
+    plain = marl_nav.load_scenario("train", **RANDOM).initial_state(seeds)
+    assert np.array_equal(plain.robot, state.robot) and np.array_equal(present(plain), present(state))
+    # another speed drops the weights; the weights need a range of as many speeds
+    assert scenario.with_overrides(speed=2).speed_weights is None
+    with pytest.raises(ScenarioError, match=r"'obstacles.speed_weights': needs 6 weights, one per speed 1..6, got 2"):
+        scenario.with_overrides(speed_weights=[1, 1])
+    with pytest.raises(ScenarioError, match=r"'obstacles.speed_weights': needs a speed range \[lo, hi\], got 2"):
+        marl_nav.load_scenario("B", speed_weights=[1, 1])
+    with pytest.raises(
+        ScenarioError, match=r"'speed_weights': must be a list of numbers >= 0, not all 0, got \[0, 0\]"
+    ):
+        marl_nav.load_scenario("train", speed=[1, 2], speed_weights=[0, 0])
+    toml = parse_scenario(
+        'name = "w"\nmap = """\nS..\n...\n..G\n"""\n[obstacles]\nspeed = [1, 3]\nspeed_weights = [2, 1, 1]\n',
+        source="w.toml",
+    )
+    assert toml.speed_weights == (2.0, 1.0, 1.0)
+    with pytest.raises(ScenarioError, match=r"w.toml: field 'obstacles.speed_weights': must be a list of numbers"):
+        parse_scenario(
+            'name = "w"\nmap = """\nS..\n..G\n"""\n[obstacles]\nspeed = [1, 2]\nspeed_weights = [-1, 2]\n',
+            source="w.toml",
+        )
+
+
 def test_start_and_goal_on_a_hand_built_corridor():
     # a 5 x 1 corridor: the one pair of cells 4 apart is its two ends
     walls = np.zeros((5, 1), dtype=bool)
