@@ -142,16 +142,6 @@ class HindsightPlanner(Planner):
             return np.zeros(len(walkers), dtype=bool)
         return (walkers[:, 0] >= 0) & (np.abs(walkers - state.robot[0]).max(axis=1) > self.config.radius)
 
-    def sensed(self, state):
-        """The state as the planner senses it: with `radius`, a copy whose walkers farther than
-        `radius` (Chebyshev) from the robot are parked at `core.ABSENT`."""
-        far = self.far(state)
-        if not far.any():
-            return state
-        seen = state.index(0)
-        seen.obstacles[0, far] = seen.previous[0, far] = core.ABSENT
-        return seen
-
     def future_walkers(self, state, m: int) -> np.ndarray:
         """(M, K, 2) int64: the walkers' cells each sampled future starts from. The sensed ones as
         they are; with `unseen="uniform"` each unsensed one on a free cell outside the window,
@@ -160,17 +150,15 @@ class HindsightPlanner(Planner):
         starts = np.repeat(state.obstacles[:1], m, axis=0)
         if not far.any():
             return starts
-        if self.config.unseen == "absent":
-            starts[:, far] = core.ABSENT
-            return starts
-        r, (rx, ry), (gx, gy) = self.config.radius, state.robot[0], state.goal[0]
-        xs, ys = np.nonzero(~state.walls[0])
-        outside = (np.maximum(np.abs(xs - rx), np.abs(ys - ry)) > r) & ~((xs == gx) & (ys == gy))
-        cells = np.stack([xs[outside], ys[outside]], axis=1)
-        if len(cells) == 0:
-            starts[:, far] = core.ABSENT
-            return starts
-        starts[:, far] = cells[self.rng.integers(0, len(cells), size=(m, int(far.sum())))]
+        if self.config.unseen == "uniform":
+            r, (rx, ry), (gx, gy) = self.config.radius, state.robot[0], state.goal[0]
+            xs, ys = np.nonzero(~state.walls[0])
+            outside = (np.maximum(np.abs(xs - rx), np.abs(ys - ry)) > r) & ~((xs == gx) & (ys == gy))
+            if outside.any():
+                cells = np.stack([xs[outside], ys[outside]], axis=1)
+                starts[:, far] = cells[self.rng.integers(0, len(cells), size=(m, int(far.sum())))]
+                return starts
+        starts[:, far] = core.ABSENT  # "absent", or no free cell outside the window
         return starts
 
     def act(self, observation, state) -> int:
@@ -185,7 +173,7 @@ class HindsightPlanner(Planner):
         self.last_scores = Scores(wins, steps, survived, horizon)
         return int(max(range(n_actions), key=lambda a: (wins[a], -steps[a], survived[a], -a)))
 
-    def _sweep_compiled(self, state, keys: np.ndarray, horizon: int, starts: np.ndarray | None = None):
+    def _sweep_compiled(self, state, keys: np.ndarray, horizon: int, starts: np.ndarray):
         """`_sweep` in one compiled call, for the scripted behaviours it knows (`_COMPILED`): the
         same rules (`core.dynamics.move_walkers`, `core.rng.noise_entry`, `walk_move`,
         `reach.advance_listed`), future by future, without building the walkers' observations."""
@@ -195,8 +183,6 @@ class HindsightPlanner(Planner):
         wins = np.zeros(n_actions, dtype=np.int64)
         steps = np.zeros(n_actions, dtype=np.int64)
         survived = np.full(n_actions, horizon * len(keys), dtype=np.int64)
-        if starts is None:
-            starts = np.repeat(state.obstacles[:1], len(keys), axis=0)
         _futures_kernel(
             state.walls[0], state.goal[0, 0], state.goal[0, 1], starts, keys, int(state.t[0]),
             int(env_speed(state.speed, 0, k)), k, _COMPILED[type(self.policy)], instants, self.tables[0],
@@ -204,15 +190,16 @@ class HindsightPlanner(Planner):
         )  # fmt: skip
         return wins, steps, survived
 
-    def _sweep(self, state, keys: np.ndarray, horizon: int, starts: np.ndarray | None = None):
+    def _sweep(self, state, keys: np.ndarray, horizon: int, starts: np.ndarray):
         """(wins, steps, survived) per action over the futures of `keys` (walkers from `starts`,
-        (M, K, 2); default: where they are), with the core's batched calls and the obstacle
-        policy's own `__call__` (any robot-independent behaviour)."""
+        (M, K, 2), `future_walkers`), with the core's batched calls and the obstacle policy's own
+        `__call__` (any robot-independent behaviour)."""
         m, (n_actions, cells) = len(keys), self.tables.shape[1:]
         futures = state.index(np.zeros(m, dtype=np.int64))  # M copies of the state ...
         futures.key[:] = keys  # ... each with its own noise
-        if starts is not None:
-            futures.obstacles[:] = futures.previous[:] = starts
+        moved = (starts != state.obstacles[:1]).any(-1)  # the unsensed walkers `future_walkers` moved
+        futures.obstacles[:] = starts
+        futures.previous[moved] = starts[moved]  # the sensed ones keep where they were last step
         everything = (1 << n_actions) - 1
         alive = np.zeros((m, cells), dtype=np.uint16)
         alive[:, state.robot[0, 0] * self.height + state.robot[0, 1]] = everything

@@ -20,7 +20,7 @@ CASES = [
 class Both(HindsightPlanner):
     """Plays the compiled sweep and checks every step's tallies against the batched one."""
 
-    def _sweep_compiled(self, state, keys, horizon, starts=None):
+    def _sweep_compiled(self, state, keys, horizon, starts):
         compiled = super()._sweep_compiled(state, keys, horizon, starts)
         batched = self._sweep(state, keys.copy(), horizon, starts)
         for got, want in zip(compiled, batched, strict=True):
@@ -58,17 +58,19 @@ def test_a_sensing_radius_leaves_the_far_walkers_out():
     state.robot[0] = (7, 7)
     state.obstacles[0, :3] = [(7, 9), (10, 7), (4, 5)]  # Chebyshev 2, 3, 3 from the robot
     planner = HindsightPlanner(radius=2)
-    seen = planner.sensed(state)
-    assert seen.obstacles[0, 0].tolist() == [7, 9] and seen is not state
-    assert all(tuple(w) == ABSENT for w in seen.obstacles[0, 1:3].tolist())
-    far = [tuple(w) for w in state.obstacles[0, 3:].tolist()]
-    kept = [tuple(w) for w in seen.obstacles[0, 3:].tolist()]
-    assert all(
-        k == w if max(abs(w[0] - 7), abs(w[1] - 7)) <= 2 else k == ABSENT for w, k in zip(far, kept, strict=True)
-    )
+    starts = planner.future_walkers(state, 3)  # every sampled future starts from what it senses
+    assert starts.shape == (3, *state.obstacles.shape[1:])
+    for seen in starts:
+        assert seen[0].tolist() == [7, 9]
+        assert all(tuple(w) == ABSENT for w in seen[1:3].tolist())
+        far = [tuple(w) for w in state.obstacles[0, 3:].tolist()]
+        kept = [tuple(w) for w in seen[3:].tolist()]
+        assert all(
+            k == w if max(abs(w[0] - 7), abs(w[1] - 7)) <= 2 else k == ABSENT for w, k in zip(far, kept, strict=True)
+        )
     assert state.obstacles[0, 1].tolist() == [10, 7]  # the real state is untouched
-    assert HindsightPlanner(radius=3).sensed(state).obstacles[0, 1].tolist() == [10, 7]
-    assert HindsightPlanner().sensed(state) is state
+    assert HindsightPlanner(radius=3).future_walkers(state, 1)[0, 1].tolist() == [10, 7]
+    assert np.array_equal(HindsightPlanner().future_walkers(state, 2), np.repeat(state.obstacles, 2, axis=0))
     with pytest.raises(ValueError, match="hindsight: radius must be an integer >= 1 or None, got 0"):
         HindsightPlanner(radius=0)
 
