@@ -112,11 +112,11 @@ def run(
         raise ValueError("lockstep lanes must share every config field but the seed")
     if workers < 1:
         raise ValueError(f"workers: {workers} is not allowed; it must be at least 1")
+    resumes = [resume] * len(cfgs) if isinstance(resume, bool) else list(resume)
     if workers > 1 and len(cfgs) > 1:
-        return _run_split(cfgs, outs, resume, progress, scenarios, min(workers, len(cfgs)))
+        return _run_split(cfgs, outs, resumes, progress, scenarios, min(workers, len(cfgs)))
     if scenarios is None:
         scenarios = [F.make_scenario(base)] * len(cfgs)
-    resumes = [resume] * len(cfgs) if isinstance(resume, bool) else list(resume)
     states = [
         ckpt.load_checkpoint(o / CHECKPOINT, c) if r else None for c, o, r in zip(cfgs, outs, resumes, strict=True)
     ]
@@ -141,14 +141,13 @@ def run(
     return summaries
 
 
-def _run_split(cfgs, outs, resume, progress: bool, scenarios, workers: int) -> list[dict]:
+def _run_split(cfgs, outs, resumes: list[bool], progress: bool, scenarios, workers: int) -> list[dict]:
     """`run` over `workers` spawned processes, lanes in contiguous groups; every group runs to its
     end (its checkpoints are kept) before the first group's error, if any, is raised."""
     from concurrent.futures import as_completed
 
     from marl_nav.evaluation import make_pool
 
-    resumes = [resume] * len(cfgs) if isinstance(resume, bool) else list(resume)
     cut = np.linspace(0, len(cfgs), workers + 1).round().astype(int)
     groups = [list(range(a, b)) for a, b in zip(cut[:-1], cut[1:], strict=True)]
     summaries: list[dict | None] = [None] * len(cfgs)
