@@ -120,9 +120,7 @@ class Scenario:
     obstacle_policy: str = "random_walk"
     speed: int = 1  # k; with a speed range its largest
     speed_range: tuple[int, int] | None = None  # (lo, hi): k drawn per episode (State.speed)
-    speed_weights: tuple[float, ...] | None = (
-        None  # with a range: the draw's weight of lo, lo+1, ..., hi (uniform: None)
-    )
+    speed_weights: tuple[float, ...] | None = None  # with a range: weights of lo..hi (None: uniform)
     max_steps: int = 200
     lidar_range: int = 3
     diagonals: bool = False  # beyond the paper: the robot also senses walkers on its 4 diagonal cells
