@@ -38,6 +38,7 @@ OPTIONS = [
     ("train", {"random_start_goal": True, "min_start_goal_distance": 20, "actions": 9}),
     ("train", {"n_obstacles": [0, 3], "observation": "local", "observe_speed": True, "speed": [1, 3]}),
     ("B", {"speed": [2, 4], "collision": "end"}),
+    ("train", {"speed": [1, 6], "speed_weights": [5, 1, 1, 1, 1, 1], "observation": "local", "observe_speed": True}),
 ]
 IDS = [f"{s}-" + "-".join(f"{k}={v}" for k, v in o.items()) for s, o in OPTIONS]
 
