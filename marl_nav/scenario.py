@@ -37,6 +37,8 @@ n_obstacles = 6          # walkers placed; [lo, hi]: a count drawn per episode
 clearance = 1
 random_start_goal = false        # true: start and goal drawn per episode (the map's S and G are not used)
 min_start_goal_distance = 14     # with random_start_goal: their least Manhattan distance
+maze_share = 0.0         # share of episodes whose layout is a depth-first maze instead (0..1)
+maze_openings = 3        # walls a maze episode opens beyond the maze's spanning tree
 ```
 
 Every per-episode draw (start and goal, walker count, speed) is a pure function of the episode
@@ -85,6 +87,7 @@ START_SALT = 0x3C6EF372FE94F82B
 GOAL_SALT = 0xA54FF53A5F1D36F1
 COUNT_SALT = 0x510E527FADE682D1
 SPEED_SALT = 0x9B05688C2B3E6C1F
+MAZE_SALT = 0x1F83D9ABFB41BD6B
 
 
 class ScenarioError(ValueError):
@@ -104,6 +107,8 @@ class Generator:
     n_obstacles_range: tuple[int, int] | None = None  # (lo, hi): the walker count drawn per episode
     random_start_goal: bool = False  # start and goal drawn per episode from the map's free cells
     min_start_goal_distance: int = 14  # with random_start_goal: their least Manhattan distance
+    maze_share: float = 0.0  # share of episodes (a salted draw) whose layout is a maze (`maze_walls`)
+    maze_openings: int = 3  # walls a maze episode removes beyond its spanning tree
 
 
 @dataclass(frozen=True)
@@ -284,9 +289,14 @@ class Scenario:
         # Rejection sampling: a layout whose goal is unreachable around the walls, or with too few
         # free cells for the obstacles, is drawn again. Bounded, so a density that (almost) never
         # leaves a path fails with a message instead of looping forever.
+        # The maze draw is a salted stream of its own, so the other episodes keep their layouts.
+        maze = gen.maze_share > 0 and task_uniform(np.array([key], dtype=np.uint64), MAZE_SALT)[0] < gen.maze_share
         for _ in range(GENERATOR_ATTEMPTS):
-            density = rng.uniform(*gen.wall_density)
-            walls = self.walls | ((rng.random(self.walls.shape) < density) & ~keep)
+            if maze:
+                walls = self.walls | (maze_walls(self.walls.shape, rng, gen.maze_openings) & ~keep)
+            else:
+                density = rng.uniform(*gen.wall_density)
+                walls = self.walls | ((rng.random(self.walls.shape) < density) & ~keep)
             free = np.argwhere(~walls)
             free = free[~((free == start).all(1) | (free == goal).all(1))]
             if len(free) >= count and reachable(walls, start, goal):
@@ -325,6 +335,42 @@ def draw_in_range(keys: np.ndarray, salt: int, bounds: tuple[int, int], weights=
         return lo + np.minimum((u * (hi - lo + 1)).astype(np.int64), hi - lo)
     cumulative = np.cumsum(np.asarray(weights, dtype=np.float64))
     return lo + np.minimum(np.searchsorted(cumulative / cumulative[-1], u, side="right"), hi - lo)
+
+
+def maze_walls(shape: tuple[int, int], rng: np.random.Generator, openings: int) -> np.ndarray:
+    """(W, H) bool walls of a depth-first maze: the cells of even x and y are rooms, every other
+    cell a wall; a randomized depth-first search from a random room knocks down the wall between
+    each room and the next it visits (a spanning tree: one path between any two rooms), then
+    `openings` more walls between two rooms are knocked down (loops). A pure function of `rng`."""
+    width, height = shape
+    walls = np.ones(shape, dtype=bool)
+    rooms = ((width + 1) // 2, (height + 1) // 2)
+    visited = np.zeros(rooms, dtype=bool)
+    first = (int(rng.integers(rooms[0])), int(rng.integers(rooms[1])))
+    visited[first] = True
+    walls[2 * first[0], 2 * first[1]] = False
+    stack = [first]
+    while stack:
+        i, j = stack[-1]
+        nexts = [
+            (i + di, j + dj)
+            for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1))
+            if 0 <= i + di < rooms[0] and 0 <= j + dj < rooms[1] and not visited[i + di, j + dj]
+        ]
+        if not nexts:
+            stack.pop()
+            continue
+        ni, nj = nexts[int(rng.integers(len(nexts)))]
+        visited[ni, nj] = True
+        walls[2 * ni, 2 * nj] = walls[i + ni, j + nj] = False  # the room and the wall between
+        stack.append((ni, nj))
+    # the walls between two rooms: odd x with even y (rooms left and right) or even x with odd y
+    x, y = np.nonzero(walls)
+    between = ((x % 2 == 1) & (y % 2 == 0) & (x + 1 < width)) | ((x % 2 == 0) & (y % 2 == 1) & (y + 1 < height))
+    x, y = x[between], y[between]
+    pick = rng.choice(len(x), size=min(int(openings), len(x)), replace=False)
+    walls[x[pick], y[pick]] = False
+    return walls
 
 
 def start_goal_candidates(walls: np.ndarray, distance: int) -> tuple[np.ndarray, np.ndarray]:
@@ -415,7 +461,7 @@ WORLD_FIELDS = (
     "map_noise",
 )
 # The randomized-task fields of the [generator] table an override may set (by their own names).
-GENERATOR_OVERRIDES = ("n_obstacles", "random_start_goal", "min_start_goal_distance")
+GENERATOR_OVERRIDES = ("n_obstacles", "random_start_goal", "min_start_goal_distance", "maze_share", "maze_openings")
 # What `Scenario.with_overrides` (and so every env's **overrides) may replace.
 OVERRIDES = frozenset({"speed", "speed_weights", "obstacle_policy", "rewards", *WORLD_FIELDS, *GENERATOR_OVERRIDES})
 _TABLES = {"obstacles", "rewards", "generator"}
@@ -426,6 +472,8 @@ _GENERATOR = {
     "clearance": int,
     "random_start_goal": bool,
     "min_start_goal_distance": int,
+    "maze_share": (float, int),
+    "maze_openings": int,
 }
 
 
@@ -612,6 +660,8 @@ def _generator(source: str, table: dict) -> Generator:
         n_obstacles_range=count_range,
         random_start_goal=table.get("random_start_goal", False),
         min_start_goal_distance=table.get("min_start_goal_distance", 14),
+        maze_share=table.get("maze_share", 0.0),
+        maze_openings=table.get("maze_openings", 3),
     )
 
 
@@ -848,4 +898,11 @@ def _check_values(s: Scenario, where: str | None = None) -> None:
             )
         if not (_is_int(g.clearance) and 0 <= g.clearance <= side):
             raise ScenarioError(f"{src}: field 'generator.clearance': must be in 0..{side}, got {g.clearance!r}")
+        share = g.maze_share
+        if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0.0 <= share <= 1.0:
+            raise ScenarioError(f"{src}: field 'generator.maze_share': must be a share in [0, 1], got {share!r}")
+        if not (_is_int(g.maze_openings) and g.maze_openings >= 0):
+            raise ScenarioError(
+                f"{src}: field 'generator.maze_openings': must be an integer >= 0, got {g.maze_openings!r}"
+            )
         _check_start_goal(s, src)

@@ -39,6 +39,7 @@ OPTIONS = [
     ("train", {"n_obstacles": [0, 3], "observation": "local", "observe_speed": True, "speed": [1, 3]}),
     ("B", {"speed": [2, 4], "collision": "end"}),
     ("train", {"speed": [1, 6], "speed_weights": [5, 1, 1, 1, 1, 1], "observation": "local", "observe_speed": True}),
+    ("train", {"maze_share": 0.5, "random_start_goal": True, "observation": "local", "observe_goal_field": True}),
 ]
 IDS = [f"{s}-" + "-".join(f"{k}={v}" for k, v in o.items()) for s, o in OPTIONS]
 
@@ -163,8 +164,9 @@ def test_the_randomized_task_flags(capsys):
     from marl_nav.commands.world import world_overrides
 
     flags = ["--speed-range", "1", "6", "--n-obstacles", "2", "8", "--random-start-goal"]
-    flags += ["--min-start-goal-distance", "16"]
+    flags += ["--min-start-goal-distance", "16", "--maze-share", "0.5", "--maze-openings", "2"]
     expected = dict(speed=[1, 6], n_obstacles=[2, 8], random_start_goal=True, min_start_goal_distance=16)
+    expected.update(maze_share=0.5, maze_openings=2)
     for argv in (["simulate"], ["compare"], ["stress"], ["reproduce"], ["render"], ["scenarios", "show", "train"]):
         assert world_overrides(parser.parse_args([*argv, *flags])) == expected, argv
     assert world_overrides(parser.parse_args(["simulate", "--n-obstacles", "3"])) == {"n_obstacles": 3}
@@ -175,6 +177,7 @@ def test_the_randomized_task_flags(capsys):
     out = capsys.readouterr().out
     assert "start and goal drawn per episode, at least 16 apart" in out
     assert "dynamic      2-8 obstacles, policy random_walk, speed k = 1-6 (ranges drawn per episode)" in out
+    assert "mazes in 50% of episodes (2 openings)" in out
     layout = out.split("moves):\n")[1].split("\n\n")[0]
     assert layout.count("S") == layout.count("G") == 1 and 2 <= layout.count("o") <= 8
 

@@ -116,6 +116,20 @@ def add_world_arguments(p: argparse.ArgumentParser) -> None:
         metavar="D",
         help="with --random-start-goal: the least Manhattan distance of start and goal (default 14)",
     )
+    t.add_argument(
+        "--maze-share",
+        type=float,
+        default=None,
+        metavar="P",
+        help="a [generator] scenario draws a depth-first maze instead of random walls in this share of episodes",
+    )
+    t.add_argument(
+        "--maze-openings",
+        type=int,
+        default=None,
+        metavar="N",
+        help="with --maze-share: walls a maze knocks down beyond its spanning tree (default 3)",
+    )
 
 
 def world_overrides(args) -> dict:
@@ -132,7 +146,7 @@ def world_overrides(args) -> dict:
         if len(count) not in (1, 2):
             raise SystemExit(f"--n-obstacles: give N or LO HI, got {' '.join(map(str, count))}")
         out["n_obstacles"] = count[0] if len(count) == 1 else list(count)
-    for name in ("random_start_goal", "min_start_goal_distance"):
+    for name in ("random_start_goal", "min_start_goal_distance", "maze_share", "maze_openings"):
         value = getattr(args, name, None)
         if value is not None and value is not False:
             out[name] = value

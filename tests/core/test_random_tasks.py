@@ -14,10 +14,12 @@ from marl_nav.policies import obstacle_policy
 from marl_nav.scenario import (
     COUNT_SALT,
     GOAL_SALT,
+    MAZE_SALT,
     SPEED_SALT,
     START_SALT,
     ScenarioError,
     draw_start_goal,
+    maze_walls,
     parse_scenario,
     reachable,
 )
@@ -255,6 +257,97 @@ def test_the_overrides_and_their_errors():
         marl_nav.load_scenario("train", speed=[1, "x"])
     s = marl_nav.load_scenario("train", **RANDOM).with_overrides(speed=2, n_obstacles=4, random_start_goal=False)
     assert s.speed_range is None and s.generator.n_obstacles_range is None and not s.generator.random_start_goal
+
+
+def free_graph(walls: np.ndarray) -> tuple[int, int, int]:
+    """(free cells, 4-neighbour edges between them, connected components) of a wall grid."""
+    free = {tuple(c) for c in np.argwhere(~walls)}
+    edges = sum((x + 1, y) in free for x, y in free) + sum((x, y + 1) in free for x, y in free)
+    seen, parts = set(), 0
+    for cell in free:
+        if cell in seen:
+            continue
+        parts += 1
+        todo = [cell]
+        while todo:
+            x, y = todo.pop()
+            if (x, y) in seen:
+                continue
+            seen.add((x, y))
+            todo += [n for n in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)) if n in free]
+    return len(free), edges, parts
+
+
+@pytest.mark.parametrize("shape", [(15, 15), (5, 5), (6, 4), (1, 7)])
+def test_a_maze_is_a_spanning_tree_of_its_rooms_plus_its_openings(shape):
+    width, height = shape
+    rooms = ((width + 1) // 2) * ((height + 1) // 2)
+    for seed in range(20):
+        walls = maze_walls(shape, np.random.default_rng(seed), 0)
+        x, y = np.indices(shape)
+        assert not walls[(x % 2 == 0) & (y % 2 == 0)].any()  # every room is open
+        assert walls[(x % 2 == 1) & (y % 2 == 1)].all()  # every pillar stands
+        # a tree: rooms and the rooms - 1 walls knocked down, one component, no loop
+        assert free_graph(walls) == (2 * rooms - 1, 2 * rooms - 2, 1)
+        opened = maze_walls(shape, np.random.default_rng(seed), 3)
+        # the walls with a room on either side: odd x, even y (left and right) or even x, odd y
+        between = ((x % 2 == 1) & (y % 2 == 0) & (x + 1 < width)) | ((x % 2 == 0) & (y % 2 == 1) & (y + 1 < height))
+        extra = min(3, int((walls & between).sum()))
+        assert (opened <= walls).all() and (walls & ~opened).sum() == extra and not (walls & ~opened & ~between).any()
+        cells, edges, parts = free_graph(opened)
+        assert (cells, parts) == (2 * rooms - 1 + extra, 1) and edges - cells + 1 == extra  # one loop each
+        assert (maze_walls(shape, np.random.default_rng(seed), 3) == opened).all()  # a function of the rng
+
+
+def test_maze_episodes_are_the_salted_share_and_the_others_keep_their_layouts():
+    seeds = list(range(400))
+    plain = marl_nav.load_scenario("train", **RANDOM)
+    mazes = plain.with_overrides(maze_share=0.25, maze_openings=2)
+    assert (mazes.generator.maze_share, mazes.generator.maze_openings) == (0.25, 2)
+    a, b = plain.initial_state(seeds), mazes.initial_state(seeds)
+    drawn = np.array([uniform(seed, MAZE_SALT) < 0.25 for seed in seeds])
+    assert 0.2 < drawn.mean() < 0.3
+    for i, maze in enumerate(drawn):
+        if maze:  # a maze away from start and goal (their clearance is kept free), reachable
+            assert is_maze(b, i) and reachable(b.walls[i], tuple(b.robot[i]), tuple(b.goal[i]))
+            assert not b.walls[i][tuple(b.obstacles[i][b.obstacles[i, :, 0] >= 0].T)].any()
+        else:  # every other number of the episode is the plain generator's
+            assert (a.walls[i] == b.walls[i]).all() and (a.obstacles[i] == b.obstacles[i]).all()
+        assert (a.robot[i] == b.robot[i]).all() and (a.goal[i] == b.goal[i]).all() and a.speed[i] == b.speed[i]
+    assert (mazes.with_overrides(maze_share=0).initial_state(seeds).walls == a.walls).all()
+    every = mazes.with_overrides(maze_share=1).initial_state(seeds[:50])
+    assert all(is_maze(every, i) for i in range(50))
+    assert not any(is_maze(a, i) for i in np.flatnonzero(~drawn))  # random walls are no maze
+
+
+def is_maze(state: core.State, i: int) -> bool:
+    """Every pillar (odd x and y) stands outside the start's and goal's clearance, which is free."""
+    x, y = np.indices(state.walls.shape[1:])
+    keep = np.zeros(state.walls.shape[1:], dtype=bool)
+    for cx, cy in (state.robot[i], state.goal[i]):
+        keep[max(0, cx - 1) : cx + 2, max(0, cy - 1) : cy + 2] = True
+    return bool(state.walls[i][(x % 2 == 1) & (y % 2 == 1) & ~keep].all() and not state.walls[i][keep].any())
+
+
+def test_the_maze_fields_and_their_errors():
+    text = 'name = "m"\nmap = """\nS....\n.....\n.....\n.....\n....G\n"""\n[generator]\nmaze_share = 1\nmaze_openings = 0\n'
+    s = parse_scenario(text, "m.toml")
+    assert (s.generator.maze_share, s.generator.maze_openings) == (1, 0)
+    walls = s.initial_state([7]).walls[0]
+    assert walls[1, 1] and walls[3, 3] and not walls[0, 0] and not walls[4, 4]
+    for bad, message in (
+        ("maze_share = 1.5", r"'generator.maze_share': must be a share in \[0, 1\], got 1.5"),
+        ('maze_share = "x"', r"'generator.maze_share': must be a number or an integer, got 'x'"),
+        ("maze_openings = -1", r"'generator.maze_openings': must be an integer >= 0, got -1"),
+    ):
+        field = bad.split(" =")[0]
+        replaced = text.replace(next(line for line in text.splitlines() if line.startswith(field)), bad)
+        with pytest.raises(ScenarioError, match=r"^m\.toml: field " + message):
+            parse_scenario(replaced, "m.toml")
+    with pytest.raises(ScenarioError, match="maze_share.*fixed layout"):
+        marl_nav.load_scenario("B", maze_share=0.5)
+    with pytest.raises(ScenarioError, match="maze_openings': must be an integer >= 0, got 1.5"):
+        marl_nav.load_scenario("train", maze_openings=1.5)
 
 
 def test_the_oracle_and_a_planner_on_randomized_tasks():
