@@ -371,11 +371,13 @@ def test_train_takes_them_as_scenario_overrides():
     from marl_nav.rl.config import config_from_args
     from marl_nav.rl.factories import make_scenario
 
-    overrides = ["speed=[1, 6]", "n_obstacles=[2, 8]", "random_start_goal=true"]
+    overrides = ["speed=[1, 6]", "n_obstacles=[2, 8]", "random_start_goal=true", "maze_share=0.25"]
+    overrides.append("rewards={farther=-0.3}")
     cfg = config_from_args(cli.build_parser().parse_args(["train", "--scenario-overrides", *overrides]))
     scenario = make_scenario(cfg)
     assert scenario.speed_range == (1, 6) and scenario.generator.n_obstacles_range == (2, 8)
-    assert scenario.generator.random_start_goal
+    assert scenario.generator.random_start_goal and scenario.generator.maze_share == 0.25
+    assert (scenario.rewards.farther, scenario.rewards.closer) == (-0.3, 0.2)  # the others keep the rules'
 
 
 def test_the_worked_example_of_the_docs():
