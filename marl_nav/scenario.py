@@ -41,7 +41,7 @@ maze_share = 0.0         # share of episodes whose layout is a depth-first maze 
 maze_openings = 3        # walls a maze episode opens beyond the maze's spanning tree
 ```
 
-Every per-episode draw (start and goal, walker count, speed) is a pure function of the episode
+Every per-episode draw (start and goal, walker count, speed, maze or not) is a pure function of the episode
 seed, each from a stream of its own (docs/scenarios.md, "Randomized tasks").
 
 Map symbols: `.` free, `#` static obstacle, `S` start, `G` goal, `o` a dynamic obstacle's start.
@@ -286,11 +286,11 @@ class Scenario:
         c = gen.clearance
         for x, y in (start, goal):
             keep[max(0, x - c) : x + c + 1, max(0, y - c) : y + c + 1] = True
+        # Whether this episode is a maze: a salted stream of its own, so the others keep their layouts.
+        maze = gen.maze_share > 0 and task_uniform(np.array([key], dtype=np.uint64), MAZE_SALT)[0] < gen.maze_share
         # Rejection sampling: a layout whose goal is unreachable around the walls, or with too few
         # free cells for the obstacles, is drawn again. Bounded, so a density that (almost) never
         # leaves a path fails with a message instead of looping forever.
-        # The maze draw is a salted stream of its own, so the other episodes keep their layouts.
-        maze = gen.maze_share > 0 and task_uniform(np.array([key], dtype=np.uint64), MAZE_SALT)[0] < gen.maze_share
         for _ in range(GENERATOR_ATTEMPTS):
             if maze:
                 walls = self.walls | (maze_walls(self.walls.shape, rng, gen.maze_openings) & ~keep)
