@@ -787,7 +787,7 @@ def _check_observation(s: Scenario, src: str, side: int) -> None:
             )
     for name, applies in (("lidar_noise", not local), ("map_noise", local)):
         value = getattr(s, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
+        if not _is_probability(value):
             raise ScenarioError(f"{src}: field {name!r}: must be a probability in [0, 1], got {value!r}")
         if value and not applies:
             what = (
@@ -824,6 +824,11 @@ def _check_start_goal(s: Scenario, src: str) -> None:
 
 def _is_int(value) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _is_probability(value) -> bool:
+    """A number (not a bool) in [0, 1]."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and 0.0 <= value <= 1.0
 
 
 def _speed_weights(source: str, field_: str, value) -> tuple[float, ...] | None:
@@ -898,9 +903,8 @@ def _check_values(s: Scenario, where: str | None = None) -> None:
             )
         if not (_is_int(g.clearance) and 0 <= g.clearance <= side):
             raise ScenarioError(f"{src}: field 'generator.clearance': must be in 0..{side}, got {g.clearance!r}")
-        share = g.maze_share
-        if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0.0 <= share <= 1.0:
-            raise ScenarioError(f"{src}: field 'generator.maze_share': must be a share in [0, 1], got {share!r}")
+        if not _is_probability(g.maze_share):
+            raise ScenarioError(f"{src}: field 'generator.maze_share': must be a share in [0, 1], got {g.maze_share!r}")
         if not (_is_int(g.maze_openings) and g.maze_openings >= 0):
             raise ScenarioError(
                 f"{src}: field 'generator.maze_openings': must be an integer >= 0, got {g.maze_openings!r}"
