@@ -36,16 +36,11 @@ class DescentPlanner(Planner):
     name = "descent"
 
     def __init__(self, radius: int = 3, shield: bool = True, shield_depth: int = 1):
-        from marl_nav.policies.shield import DEPTHS
+        from marl_nav.policies.shield import check_options
 
         if not isinstance(radius, int) or isinstance(radius, bool) or radius < 1:
             raise ValueError(f"descent planner: radius must be an int >= 1, got {radius!r}")
-        if not isinstance(shield, bool):
-            raise ValueError(f"descent planner: shield must be True or False, got {shield!r}")
-        if shield_depth not in DEPTHS or isinstance(shield_depth, bool) or (shield_depth == 2 and not shield):
-            raise ValueError(
-                f"descent planner: shield_depth must be one of {DEPTHS} (2 with shield=True), got {shield_depth!r}"
-            )
+        check_options("descent planner", shield, shield_depth, depth_needs_shield=True)
         self.radius, self.shield, self.shield_depth = radius, shield, shield_depth
 
     @property

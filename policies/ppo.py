@@ -34,7 +34,7 @@ from torch import nn
 
 from marl_nav.policies.planner import Planner
 from marl_nav.policies.robust import LearnedLayout
-from marl_nav.policies.shield import features_risk, mask_logits
+from marl_nav.policies.shield import check_options, features_risk, mask_logits
 from marl_nav.threads import single_threaded_torch
 
 CHECKPOINT_DIR = Path(str(resources.files("marl_nav.policies") / "checkpoints"))  # package data
@@ -174,15 +174,6 @@ def load_actor(path: str | Path) -> PolicyNet:
     return net.eval()
 
 
-def _check_shield(shield, depth) -> None:
-    from marl_nav.policies.shield import DEPTHS
-
-    if not isinstance(shield, bool):
-        raise ValueError(f"ppo planner: shield must be True or False, got {shield!r}")
-    if depth not in DEPTHS or isinstance(depth, bool):
-        raise ValueError(f"ppo planner: shield_depth must be one of {DEPTHS}, got {depth!r}")
-
-
 class PPOPlanner(LearnedLayout, Planner):
     """Greedy policy argmax_a pi(a | s) of a PPO actor (ties: lowest action)."""
 
@@ -191,7 +182,7 @@ class PPOPlanner(LearnedLayout, Planner):
     def __init__(self, checkpoint: str | Path | None = None, shield: bool = False, shield_depth: int = 1):
         from marl_nav.models import model_file
 
-        _check_shield(shield, shield_depth)
+        check_options("ppo planner", shield, shield_depth)
         self.checkpoint = model_file(checkpoint if checkpoint is not None else DEFAULT_CHECKPOINT)
         self.net = load_actor(self.checkpoint)
         if shield_depth == 2 and self.net.layout["window_radius"] < 2:
@@ -204,7 +195,7 @@ class PPOPlanner(LearnedLayout, Planner):
     @classmethod
     def from_network(cls, net: PolicyNet, shield: bool = False, shield_depth: int = 1) -> PPOPlanner:
         """A planner around an in-memory actor (e.g. during training)."""
-        _check_shield(shield, shield_depth)
+        check_options("ppo planner", shield, shield_depth)
         planner = cls.__new__(cls)
         planner.checkpoint, planner.net, planner.shield, planner.shield_depth = None, net, shield, shield_depth
         return planner

@@ -54,6 +54,16 @@ DEPTHS = (1, 2)
 MASKED = -1e9  # the logit of a disallowed action (finite: entropies stay defined)
 
 
+def check_options(owner: str, shield, depth, depth_needs_shield: bool = False) -> None:
+    """One-line ValueErrors, named after `owner` (e.g. "ppo planner"), for a `shield` that is not a
+    bool and a `depth` not in `DEPTHS`; with `depth_needs_shield`, depth 2 also needs shield=True."""
+    if not isinstance(shield, bool):
+        raise ValueError(f"{owner}: shield must be True or False, got {shield!r}")
+    if depth not in DEPTHS or isinstance(depth, bool) or (depth_needs_shield and depth == 2 and not shield):
+        rule = " (2 with shield=True)" if depth_needs_shield else ""
+        raise ValueError(f"{owner}: shield_depth must be one of {DEPTHS}{rule}, got {depth!r}")
+
+
 def reach_steps(window: torch.Tensor, k_max: int) -> torch.Tensor:
     """(B, S, S) int64: in how many moves (0..k_max) some walker seen in the window can stand on each
     cell, moving through the window's free cells (4-neighbour moves, other walkers ignored);
