@@ -66,6 +66,15 @@ def _ppo(checkpoint: str | None = None, shield: bool = False, shield_depth: int 
 PLANNERS["ppo"] = _ppo
 
 
+def _ppo_nav(checkpoint: str | None = None, shield: bool = True, shield_depth: int = 2) -> Planner:
+    from marl_nav.policies.ppo import NAVIGATOR_CHECKPOINT, PPOPlanner  # torch only when asked for
+
+    return PPOPlanner(NAVIGATOR_CHECKPOINT if checkpoint is None else checkpoint, shield, shield_depth)
+
+
+PLANNERS["ppo-nav"] = _ppo_nav  # the 1x navigator: another shipped PPO run, played with the look-ahead
+
+
 def _descent(radius: int = 3, shield: bool = True, shield_depth: int = 1) -> Planner:
     from marl_nav.policies.descent import DescentPlanner  # its shield needs torch
 
@@ -80,7 +89,7 @@ PLANNERS["descent"] = _descent
 # action set, e.g. `marl_nav.policies.robust.LearnedLayout`); the evaluation harness applies them
 # to that planner's episodes only. A new one (e.g. `ppo`) adds its factory to PLANNERS and its
 # folder here.
-SHIPPED = {"dqn": "paper-s0", "robust": "robust", "ppo": "ppo"}
+SHIPPED = {"dqn": "paper-s0", "robust": "robust", "ppo": "ppo", "ppo-nav": "ppo-nav"}
 
 
 def shipped(name: str) -> bool:

@@ -166,3 +166,28 @@ def test_shipped_checkpoint_loads_with_its_layout():
     assert planner.net.obs_dim == 201 and planner.scenario_overrides == {
         "observation": "local", "actions": 5, "sensing_radius": 3, "observe_speed": True, "observe_goal_field": True,
     }  # fmt: skip
+
+
+def test_shipped_navigator_loads_with_its_window_and_the_look_ahead():
+    planner = make_planner("ppo-nav")
+    assert planner.checkpoint.name == "best_model.pt" and planner.checkpoint.parent.name == "ppo-nav"
+    assert (planner.shield, planner.shield_depth) == (True, 2)  # its defaults: played with the look-ahead
+    assert planner.net.obs_dim == 4 * 11 * 11 + 5 and planner.scenario_overrides == {
+        "observation": "local", "actions": 5, "sensing_radius": 5, "observe_speed": True, "observe_goal_field": True,
+    }  # fmt: skip
+    assert make_planner("ppo-nav", shield_depth=1).shield_depth == 1
+    with pytest.raises(ValueError, match=r"ppo planner: shield_depth must be one of \(1, 2\), got 3"):
+        make_planner("ppo-nav", shield_depth=3)
+
+
+def test_shipped_navigator_solves_the_unseen_maze_where_ppo_does_not():
+    from marl_nav.evaluation.cells import planner_scenario_overrides
+    from marl_nav.scenario import load_scenario
+
+    seeds = eval_seeds(5)  # the harness's first test seeds (docs/results.md: 1000 of them per cell)
+    outcomes = {}
+    for name in ("ppo-nav", "ppo"):
+        scenario = load_scenario("unseen/maze", **planner_scenario_overrides(name))
+        outcomes[name] = run_episodes(scenario, make_planner(name), seeds).outcome
+    assert (outcomes["ppo-nav"] == Outcome.SUCCESS).all(), outcomes
+    assert (outcomes["ppo"] != Outcome.SUCCESS).all(), outcomes  # 0.0 % of 1000 seeds: no detour this long
