@@ -20,7 +20,7 @@ from collections import Counter
 import numpy as np
 
 from marl_nav import core
-from marl_nav.evaluation.cells import build_planner, planner_scenario_overrides
+from marl_nav.evaluation.cells import build_planner
 from marl_nav.evaluation.episodes import run_planner_episodes
 from marl_nav.evaluation.seeds import eval_seeds
 from marl_nav.scenario import load_scenario, shortest_path_length
@@ -36,7 +36,7 @@ def main(argv=None) -> None:
 
     kwargs = {"checkpoint": args.checkpoint, "shield_depth": args.shield_depth}
     planner = build_planner("ppo", kwargs)
-    scenario = load_scenario(args.scenario, **planner_scenario_overrides("ppo", kwargs))
+    scenario = load_scenario(args.scenario, **planner.scenario_overrides)  # its layout: the checkpoint's
     if scenario.generator is not None:
         raise SystemExit(
             f"{args.scenario}: a generated scenario; give a fixed layout (its shortest path is one number)"

@@ -181,13 +181,13 @@ def test_shipped_navigator_loads_with_its_window_and_the_look_ahead():
 
 
 def test_shipped_navigator_solves_the_unseen_maze_where_ppo_does_not():
-    from marl_nav.evaluation.cells import planner_scenario_overrides
     from marl_nav.scenario import load_scenario
 
     seeds = eval_seeds(5)  # the harness's first test seeds (docs/results.md: 1000 of them per cell)
     outcomes = {}
     for name in ("ppo-nav", "ppo"):
-        scenario = load_scenario("unseen/maze", **planner_scenario_overrides(name))
-        outcomes[name] = run_episodes(scenario, make_planner(name), seeds).outcome
+        planner = make_planner(name)  # each loads its checkpoint once and plays with its own layout
+        scenario = load_scenario("unseen/maze", **planner.scenario_overrides)
+        outcomes[name] = run_episodes(scenario, planner, seeds).outcome
     assert (outcomes["ppo-nav"] == Outcome.SUCCESS).all(), outcomes
     assert (outcomes["ppo"] != Outcome.SUCCESS).all(), outcomes  # 0.0 % of 1000 seeds: no detour this long
