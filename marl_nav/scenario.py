@@ -135,6 +135,7 @@ class Scenario:
     sensing_radius: int | None = None  # R of the local window (None: lidar_range)
     observe_speed: bool = False  # local observation: append k / 16
     observe_goal_field: bool = False  # local observation: a channel of static distances to the goal
+    observe_forecast: bool = False  # local observation: the walker forecast of the robot's next cells
     lidar_noise: float = 0.0  # probability a robot beam reading is replaced by a uniform valid one
     map_noise: float = 0.0  # probability a free cell of the local window's walker layers flips
     rewards: Rewards = field(default_factory=Rewards)
@@ -174,6 +175,7 @@ class Scenario:
             sensing_radius=self.sensing_radius or 0,
             observe_speed=self.observe_speed,
             observe_goal_field=self.observe_goal_field,
+            observe_forecast=self.observe_forecast,
             lidar_noise=float(self.lidar_noise),
             map_noise=float(self.map_noise),
         )
@@ -442,6 +444,7 @@ _TOP = {
     "sensing_radius": int,
     "observe_speed": bool,
     "observe_goal_field": bool,
+    "observe_forecast": bool,
     "lidar_noise": float,
     "map_noise": float,
     "map": str,
@@ -457,6 +460,7 @@ WORLD_FIELDS = (
     "sensing_radius",
     "observe_speed",
     "observe_goal_field",
+    "observe_forecast",
     "lidar_noise",
     "map_noise",
 )
@@ -770,7 +774,7 @@ def _check_observation(s: Scenario, src: str, side: int) -> None:
             f"it cannot go with observation = {s.observation!r}"
         )
     local = s.observation == "local"
-    for name in ("observe_speed", "observe_goal_field"):
+    for name in ("observe_speed", "observe_goal_field", "observe_forecast"):
         value = getattr(s, name)
         if not isinstance(value, bool):
             raise ScenarioError(f"{src}: field {name!r}: must be true/false, got {value!r}")

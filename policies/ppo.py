@@ -32,6 +32,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from marl_nav.core.constants import FORECAST_FEATURES
 from marl_nav.policies.planner import Planner
 from marl_nav.policies.robust import LearnedLayout
 from marl_nav.policies.shield import check_options, features_risk, mask_logits
@@ -213,6 +214,7 @@ class PPOPlanner(LearnedLayout, Planner):
             "sensing_radius": layout["window_radius"],
             "observe_speed": "speed" in layout["features"],
             "observe_goal_field": "goal_field" in layout["channels"],
+            "observe_forecast": FORECAST_FEATURES[0] in layout["features"],
         }
 
     def reset(self, scenario, state, seed: int) -> None:

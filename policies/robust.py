@@ -29,7 +29,7 @@ from marl_nav.policies.dqn import CHECKPOINT_DIR, DQNPlanner
 DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "robust"
 CONFIG = "config.json"
 # the scenario fields that make a robot's observation layout and action set
-LAYOUT_FIELDS = ("observation", "sensing_radius", "observe_speed", "observe_goal_field", "actions")
+LAYOUT_FIELDS = ("observation", "sensing_radius", "observe_speed", "observe_goal_field", "observe_forecast", "actions")
 
 
 def run_folder(checkpoint: str | Path) -> Path:
@@ -40,7 +40,8 @@ def run_folder(checkpoint: str | Path) -> Path:
 
 def trained_layout(checkpoint: str | Path, who: str = "learned planner") -> dict:
     """The observation layout and action set a run was trained with, from its config.json, as
-    scenario overrides: {observation, sensing_radius, observe_speed, observe_goal_field, actions}.
+    scenario overrides: {observation, sensing_radius, observe_speed, observe_goal_field,
+    observe_forecast, actions}.
 
     `sensing_radius` 0 (the LiDAR range) is resolved with the training scenario's `lidar_range`.
     Any trainer whose config.json has these field names (TrainConfig's) is read the same way.
@@ -66,6 +67,7 @@ def trained_layout(checkpoint: str | Path, who: str = "learned planner") -> dict
             "sensing_radius": radius,
             "observe_speed": bool(config.get("observe_speed", False)),
             "observe_goal_field": bool(config.get("observe_goal_field", False)),
+            "observe_forecast": bool(config.get("observe_forecast", False)),
         }
     return layout
 
@@ -78,6 +80,7 @@ def scenario_layout(scenario) -> dict:
             "sensing_radius": int(scenario.sensing_radius or scenario.lidar_range),
             "observe_speed": bool(scenario.observe_speed),
             "observe_goal_field": bool(scenario.observe_goal_field),
+            "observe_forecast": bool(scenario.observe_forecast),
         }
     return layout
 
@@ -89,6 +92,7 @@ def describe(layout: dict) -> str:
         extras = [f"R {layout['sensing_radius']}"]
         extras += ["goal field"] if layout["observe_goal_field"] else []
         extras += ["speed"] if layout["observe_speed"] else []
+        extras += ["forecast"] if layout.get("observe_forecast") else []
         text += f" ({', '.join(extras)})"
     return f"{text}, {layout['actions']} actions"
 

@@ -26,6 +26,7 @@ WORLD_FIELDS = (
     "sensing_radius",
     "observe_speed",
     "observe_goal_field",
+    "observe_forecast",
     "lidar_noise",
     "map_noise",
 )
@@ -72,6 +73,12 @@ def add_world_arguments(p: argparse.ArgumentParser) -> None:
         "--observe-goal-field",
         action="store_true",
         help="with --observation local: a channel of static shortest-path distances to the goal",
+    )
+    g.add_argument(
+        "--observe-forecast",
+        action="store_true",
+        help="with --observation local: append the walker forecast of the robot's next cells (10 entries;"
+        " docs/env-spec.md section 10)",
     )
     g.add_argument(
         "--lidar-noise",

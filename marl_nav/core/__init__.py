@@ -25,6 +25,7 @@ from marl_nav.core.lidar import cast_lidar
 from marl_nav.core.moves import goal_distances, move_table, robot_move
 from marl_nav.core.observe import (
     DIAGONALS,
+    FORECAST_FEATURES,
     LOCAL_CHANNELS,
     LOCAL_FEATURES,
     ROBOT_OBS_DIM,
@@ -59,6 +60,7 @@ __all__ = [
     "ROBOT_OBS_DIM",
     "DIAGONALS",
     "LOCAL_CHANNELS",
+    "FORECAST_FEATURES",
     "LOCAL_FEATURES",
     "OBSERVATIONS",
     "STATE_CHANNELS",

@@ -105,3 +105,7 @@ ABSENT = (-1, -1)
 # The local observation: channels of the (2R+1) x (2R+1) window, then the features (env-spec section 10).
 LOCAL_CHANNELS = ("static", "walkers", "walkers_before", "goal_field")  # goal_field: with observe_goal_field
 LOCAL_FEATURES = ("goal_dx", "goal_dy", "x", "y", "speed")  # speed: with observe_speed
+# with observe_forecast, after those: the walker forecast of the robot's next cells (right, left, up,
+# down, its own cell) over this step's k sub-moves (forecast1_*) and over two steps' 2k (forecast2_*)
+FORECAST_CELLS = ("right", "left", "up", "down", "here")
+FORECAST_FEATURES = tuple(f"forecast{h}_{cell}" for h in (1, 2) for cell in FORECAST_CELLS)

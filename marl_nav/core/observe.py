@@ -3,7 +3,7 @@
 import numpy as np
 from numba import njit
 
-from marl_nav.core.constants import LOCAL_CHANNELS, LOCAL_FEATURES, MAX_SPEED
+from marl_nav.core.constants import FORECAST_FEATURES, LOCAL_CHANNELS, LOCAL_FEATURES, MAX_SPEED
 from marl_nav.core.dynamics import env_speed
 from marl_nav.core.lidar import beam_reading, mark
 from marl_nav.core.rng import LIDAR_SALT, MAP_SALT, noise_entry, sensor_draw
@@ -24,8 +24,10 @@ def local_channels(params: Params) -> tuple[str, ...]:
 
 
 def local_features(params: Params) -> tuple[str, ...]:
-    """Names of the local observation's entries after the window (4, or 5 with `observe_speed`)."""
-    return LOCAL_FEATURES if params.observe_speed else LOCAL_FEATURES[:4]
+    """Names of the local observation's entries after the window: 4, 5 with `observe_speed`, then
+    the 10 `FORECAST_FEATURES` with `observe_forecast`."""
+    names = LOCAL_FEATURES if params.observe_speed else LOCAL_FEATURES[:4]
+    return names + (FORECAST_FEATURES if params.observe_forecast else ())
 
 
 def window_side(params: Params) -> int:
@@ -114,16 +116,60 @@ def _observe_kernel(
         mark(occupied, obstacles, b, False)
 
 
+_FORECAST_DX = np.array([1, -1, 0, 0, 0], dtype=np.int64)  # FORECAST_CELLS: right, left, up, down, here
+_FORECAST_DY = np.array([0, 0, 1, -1, 0], dtype=np.int64)
+
+
+@njit(cache=True)
+def _forecast(row, side, k, base, mass, moved):
+    """Write the walker forecast (`observe`) of one window, `row` an observation whose static and
+    walker layers are built, into row[base : base + 10]; `mass`, `moved` (side, side) scratch."""
+    cells, r = side * side, side // 2
+    for a in range(5):
+        tx, ty = r + _FORECAST_DX[a], r + _FORECAST_DY[a]
+        for i in range(side):
+            for j in range(side):
+                mass[i, j] = row[cells + i * side + j]
+        hit = mass[tx, ty]  # a walker on the cell now: s = 0
+        mass[tx, ty] = 0.0
+        first = hit
+        for s in range(1, 2 * k + 1):
+            moved[:, :] = 0.0
+            for i in range(side):
+                for j in range(side):
+                    m = mass[i, j]
+                    if m == 0.0:
+                        continue
+                    q = 0.25 * m
+                    for d in range(4):
+                        x, y = i + _FORECAST_DX[d], j + _FORECAST_DY[d]
+                        if 0 <= x < side and 0 <= y < side:
+                            if row[x * side + y] > 0.5:
+                                moved[i, j] += q  # into a static or off-grid cell: it stays
+                            else:
+                                moved[x, y] += q
+                        # out of the window: out of the forecast
+            hit += moved[tx, ty]  # first visits only: what reached the cell leaves the walk
+            moved[tx, ty] = 0.0
+            mass, moved = moved, mass
+            if s == k:
+                first = hit
+        row[base + a] = 1.0 - np.exp(-first)
+        row[base + 5 + a] = 1.0 - np.exp(-hit)
+
+
 @njit(cache=True)
 def _local_kernel(
     walls, goal, robot, obstacles, previous, distance, key, t, speeds, radius, speed, goal_field, speed_entry,
-    map_noise, out,
+    forecast, map_noise, out,
 ):  # fmt: skip
     w, h = walls.shape[1], walls.shape[2]
     side = 2 * radius + 1
     cells = side * side
     now = np.zeros((w, h), dtype=np.bool_)
     before = np.zeros((w, h), dtype=np.bool_)
+    mass = np.zeros((side, side))
+    moved = np.zeros((side, side))
     features = (4 if goal_field else 3) * cells
     for b in range(walls.shape[0]):
         mark(now, obstacles, b, True)
@@ -156,6 +202,8 @@ def _local_kernel(
         out[b, features + 2], out[b, features + 3] = rx / w, ry / h
         if speed_entry:
             out[b, features + 4] = env_speed(speeds, b, speed) / MAX_SPEED
+        if forecast:
+            _forecast(out[b], side, env_speed(speeds, b, speed), features + (5 if speed_entry else 4), mass, moved)
         mark(now, obstacles, b, False)
         mark(before, previous, b, False)
 
@@ -173,7 +221,13 @@ def observe(params: Params, state: State, obstacles: bool = True) -> tuple[np.nd
     - "local", D = C (2R+1)^2 + F: the egocentric window (`split_local`, `local_channels`):
       static-or-off-grid, walkers now, walkers one step earlier (`state.previous`), optionally the
       goal field; then `local_features`: goal offset (xg-xr)/W, (yg-yr)/H, xr/W, yr/H, optionally
-      k/16. `params.map_noise` flips each on-grid free cell of the walker layers with its probability.
+      k/16, optionally (`observe_forecast`) the walker forecast: for the cells right, left, up,
+      down of the robot and its own, 1 - exp(-E), E the expected number of the walkers the window
+      shows (its walker layer, noise and all) that stand on the cell at some sub-step 0..k of the
+      coming step (`forecast1_*`), then 0..2k (`forecast2_*`): each walker's sub-moves uniform over
+      right, left, up, down, a move into a static or off-grid cell of the window leaves it in
+      place, one out of the window leaves the forecast, other walkers and the robot ignored; k is
+      the environment's speed. `params.map_noise` flips each on-grid free cell of the walker layers with its probability.
     Obstacle i: [x/W, y/H, L_front, L_back, L_right, L_left, (xr-x)/W, (yr-y)/H, u_1..u_k], where
     u are the episode's uniform noise for this obstacle's k sub-moves of the coming step (what a
     scripted stochastic behaviour consumes; it never depends on the robot); 0 beyond the
@@ -195,7 +249,7 @@ def observe(params: Params, state: State, obstacles: bool = True) -> tuple[np.nd
         _local_kernel(
             state.walls, state.goal, state.robot, state.obstacles, state.previous, state.goal_distance,
             state.key, state.t, state.speed, params.window_radius, params.speed, params.observe_goal_field,
-            params.observe_speed, params.map_noise, robot_obs,
+            params.observe_speed, params.observe_forecast, params.map_noise, robot_obs,
         )  # fmt: skip
     return robot_obs, (obstacle_obs if obstacles else None)
 

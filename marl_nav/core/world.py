@@ -41,6 +41,7 @@ class Params:
     sensing_radius: int = 0  # R of the local window, cells (side 2R + 1); 0: lidar_range
     observe_speed: bool = False  # local observation: one more entry, k / 16
     observe_goal_field: bool = False  # local observation: one more channel, the static distance to the goal
+    observe_forecast: bool = False  # local observation: 10 more entries, the walker forecast (FORECAST_FEATURES)
     lidar_noise: float = 0.0  # probability that a robot beam reading is replaced by a uniform valid one
     map_noise: float = 0.0  # probability that a cell of the local window's walker layers is flipped
 

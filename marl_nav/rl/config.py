@@ -119,6 +119,9 @@ class TrainConfig(JsonConfig):
     sensing_radius: int = _param(0, "with --observation local: the window's R (0: the LiDAR range)")
     observe_speed: bool = _param(False, "with --observation local: append the obstacle speed k / 16")
     observe_goal_field: bool = _param(False, "with --observation local: a channel of static distances to the goal")
+    observe_forecast: bool = _param(
+        False, "with --observation local: append the walker forecast of the robot's next cells (env-spec section 10)"
+    )
     lidar_noise: float = _param(0.0, "probability that a beam reading is replaced by a uniform valid one")
     map_noise: float = _param(0.0, "with --observation local: probability that a walker-layer cell flips")
     episodes: int = _param(3000, "training episodes (paper N = 3000)")
@@ -404,6 +407,7 @@ def scenario_overrides(cfg: TrainConfig) -> dict:
         "sensing_radius": cfg.sensing_radius or None,
         "observe_speed": cfg.observe_speed,
         "observe_goal_field": cfg.observe_goal_field,
+        "observe_forecast": cfg.observe_forecast,
         "lidar_noise": cfg.lidar_noise,
         "map_noise": cfg.map_noise,
     }

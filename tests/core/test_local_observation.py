@@ -214,3 +214,67 @@ def test_every_random_stream_has_its_own_salt():
     salts = [rng._COUNTER_SALT, rng.LIDAR_SALT, rng.MAP_SALT, WAYPOINT_SALT, Mixture.MEMBER_SALT]
     salts += [START_SALT, GOAL_SALT, COUNT_SALT, SPEED_SALT]  # the randomized tasks' draws
     assert len({int(s) for s in salts}) == len(salts)
+
+
+def forecast_of(params, state):
+    _, features = window_of(params, state)
+    names = core.local_features(params)
+    assert names[-10:] == core.FORECAST_FEATURES
+    return dict(zip(names, features[0].tolist(), strict=True))
+
+
+def risk(expected_walkers):
+    return pytest.approx(1.0 - np.exp(-expected_walkers), rel=1e-6)
+
+
+def test_the_forecast_in_the_open():
+    # the walker two cells right of the robot: one sub-move in four reaches the cell right of it;
+    # one pair of sub-moves in sixteen reaches the robot's own cell (via that cell)
+    params, state = world(
+        """
+        ......G
+        .......
+        .R.0...
+        .......
+        .......
+        """
+    )
+    params = local(params, sensing_radius=2, observe_forecast=True)
+    assert core.local_features(params)[4:] == core.FORECAST_FEATURES  # after the 4 entries, no speed
+    assert core.robot_obs_dim(params) == 3 * 25 + 4 + 10
+    f = forecast_of(params, state)
+    assert f["forecast1_right"] == risk(0.25) and f["forecast2_right"] == risk(0.25)  # no second first visit
+    assert f["forecast1_here"] == 0.0 and f["forecast2_here"] == risk(1 / 16)
+    for cell in ("left", "up", "down"):  # three or more moves away
+        assert f[f"forecast1_{cell}"] == 0.0 and f[f"forecast2_{cell}"] == 0.0
+    # at k = 2 the step itself holds two sub-moves
+    state.speed[:] = 2
+    f = forecast_of(replace(params, speed=2), state)
+    assert f["forecast1_here"] == risk(1 / 16) and f["forecast1_up"] == 0.0  # (1, 3) is three moves away
+    assert f["forecast2_up"] > 0.0
+    # a walker standing on the cell counts at sub-step 0, whatever it does then
+    state.speed[:] = 1
+    state.obstacles[0, 0] = (2, 2)
+    f = forecast_of(params, state)
+    assert f["forecast1_right"] == risk(1.0) and f["forecast1_here"] == risk(0.25)
+
+
+def test_the_forecast_in_a_dead_end():
+    # walls left, right and above the walker: three sub-moves in four are blocked and leave it in
+    # place, the fourth takes it down onto the cell above the robot
+    params, state = world(
+        """
+        ..#...G
+        .#0#...
+        .......
+        ..R....
+        .......
+        """
+    )
+    params = local(params, sensing_radius=3, observe_forecast=True, observe_speed=True)
+    f = forecast_of(params, state)
+    assert core.local_features(params)[4] == "speed"
+    assert f["forecast1_up"] == risk(0.25) and f["forecast2_up"] == risk(0.25 + 0.75 * 0.25)
+    state.speed[:] = 2  # the environment's k
+    f = forecast_of(params, state)
+    assert f["forecast1_up"] == risk(1 - 0.75**2) and f["forecast2_up"] == risk(1 - 0.75**4)
