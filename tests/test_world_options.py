@@ -40,6 +40,7 @@ OPTIONS = [
     ("B", {"speed": [2, 4], "collision": "end"}),
     ("train", {"speed": [1, 6], "speed_weights": [5, 1, 1, 1, 1, 1], "observation": "local", "observe_speed": True}),
     ("train", {"maze_share": 0.5, "random_start_goal": True, "observation": "local", "observe_goal_field": True}),
+    ("B", {"observation": "local", "observe_forecast": True, "speed": [1, 6], "actions": 5}),
 ]
 IDS = [f"{s}-" + "-".join(f"{k}={v}" for k, v in o.items()) for s, o in OPTIONS]
 
@@ -103,6 +104,12 @@ def test_the_observation_fields_and_the_diagonals_alias():
     assert parse_scenario('observation = "diagonals"\n' + base).diagonals is True
     local = parse_scenario('observation = "local"\nsensing_radius = 2\nobserve_goal_field = true\n' + base)
     assert core.robot_obs_dim(local.params()) == 4 * 25 + 4
+    forecast = parse_scenario('observation = "local"\nsensing_radius = 2\nobserve_forecast = true\n' + base)
+    assert core.robot_obs_dim(forecast.params()) == 3 * 25 + 4 + 10
+    with pytest.raises(marl_nav.ScenarioError, match="'observe_forecast': applies to observation = \"local\" only"):
+        parse_scenario("observe_forecast = true\n" + base)
+    with pytest.raises(marl_nav.ScenarioError, match="'observe_forecast': must be true/false, got 1"):
+        parse_scenario('observation = "local"\nobserve_forecast = 1\n' + base)
     assert marl_nav.load_scenario("A", diagonals=True).with_overrides(observation="local").diagonals is False
     with pytest.raises(marl_nav.ScenarioError, match="'diagonals': true is the older name of observation"):
         parse_scenario('diagonals = true\nobservation = "local"\n' + base)
@@ -149,9 +156,9 @@ def test_the_cli_world_flags(capsys):
     from marl_nav.commands.world import world_overrides
 
     flags = ["--actions", "8", "--collision", "enter", "--observation", "local", "--sensing-radius", "2"]
-    flags += ["--observe-speed", "--observe-goal-field", "--map-noise", "0.25"]
+    flags += ["--observe-speed", "--observe-goal-field", "--observe-forecast", "--map-noise", "0.25"]
     expected = dict(actions=8, collision="enter", observation="local", sensing_radius=2)
-    expected |= dict(observe_speed=True, observe_goal_field=True, map_noise=0.25)
+    expected |= dict(observe_speed=True, observe_goal_field=True, observe_forecast=True, map_noise=0.25)
     for argv in (["simulate"], ["compare"], ["stress"], ["reproduce"], ["render"], ["scenarios", "show", "A"]):
         assert world_overrides(parser.parse_args([*argv, *flags])) == expected, argv
     assert world_overrides(parser.parse_args(["simulate", "--lidar-noise", "0.5"])) == {"lidar_noise": 0.5}

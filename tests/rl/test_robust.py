@@ -121,6 +121,7 @@ def test_robust_planner_refuses_another_layout_in_one_line(room, run):
         "sensing_radius": preset("robust").sensing_radius or 2,  # the run's R (0: the map's LiDAR range, 2)
         "observe_speed": True,
         "observe_goal_field": True,
+        "observe_forecast": False,
     }
     for overrides in ({}, {"observation": "local", "actions": 5}, planner.scenario_overrides | {"actions": 4}):
         scenario = load_scenario(room, **overrides)

@@ -9,7 +9,7 @@ import torch
 from tensordict.nn import TensorDictSequential
 from torchrl.envs.utils import check_env_specs
 
-from marl_nav.core import Outcome
+from marl_nav.core import FORECAST_FEATURES, Outcome
 from marl_nav.evaluation import eval_seeds, run_episodes
 from marl_nav.models import CheckpointError
 from marl_nav.policies.planner import RandomPlanner
@@ -63,6 +63,7 @@ def test_planner_loads_the_run_and_plays_as_in_training(room, run):
     assert success == summary["evaluation"][room]["success_rate"]
     assert planner.scenario_overrides == {
         "observation": "local", "actions": 5, "sensing_radius": 3, "observe_speed": True, "observe_goal_field": True,
+        "observe_forecast": False,
     }  # fmt: skip
 
 
@@ -76,6 +77,7 @@ def test_planner_refuses_another_observation_layout_in_one_line(room, run):
         ({"observe_speed": False}, "local (R 3, goal field), 5 actions"),
         ({"sensing_radius": 2}, "local (R 2, goal field, speed), 5 actions"),
         ({"actions": 4}, "local (R 3, goal field, speed), 4 actions"),
+        ({"observe_forecast": True}, "local (R 3, goal field, speed, forecast), 5 actions"),
         ({"observation": "paper", "observe_speed": False, "observe_goal_field": False}, "paper, 5 actions"),
     ]:
         with pytest.raises(ValueError, match="ppo planner") as err:
@@ -87,6 +89,20 @@ def test_planner_refuses_another_observation_layout_in_one_line(room, run):
         assert "trained on observation local (R 3, goal field, speed), 5 actions" in message
     with pytest.raises(ValueError, match="reads 201 observation values, the scenario gives 8"):
         planner.act_batch(np.zeros((2, 8), np.float32))
+
+
+def test_a_run_with_the_forecast_plays_with_it(room, tmp_path):
+    cfg = tiny(room, observe_forecast=True, max_env_steps=16 * 32 * 2, select_every=0, eval_episodes=0)
+    train(cfg, tmp_path, progress=False)
+    planner = PPOPlanner(tmp_path)
+    assert planner.scenario_overrides["observe_forecast"] is True
+    assert planner.net.layout["features"][-10:] == list(FORECAST_FEATURES)
+    scenario = F.make_scenario(cfg, room).with_overrides(**planner.scenario_overrides)
+    assert len(run_episodes(scenario, planner, eval_seeds(5)).outcome) == 5  # plays its own layout
+    with pytest.raises(ValueError, match="the scenario gives observation local \\(R 3, goal field, speed\\), 5"):
+        planner.reset(scenario.with_overrides(observe_forecast=False), scenario.initial_state([0]), 0)
+    with pytest.raises(ValueError, match="reads 211 observation values, the scenario gives 201"):
+        planner.act_batch(np.zeros((2, 201), np.float32))
 
 
 def test_planner_refuses_a_dqn_file(tmp_path):
@@ -165,6 +181,7 @@ def test_shipped_checkpoint_loads_with_its_layout():
     assert planner.checkpoint.name == "best_model.pt" and planner.checkpoint.parent.name == "ppo"
     assert planner.net.obs_dim == 201 and planner.scenario_overrides == {
         "observation": "local", "actions": 5, "sensing_radius": 3, "observe_speed": True, "observe_goal_field": True,
+        "observe_forecast": False,
     }  # fmt: skip
 
 
@@ -174,6 +191,7 @@ def test_shipped_navigator_loads_with_its_window_and_the_look_ahead():
     assert (planner.shield, planner.shield_depth) == (True, 2)  # its defaults: played with the look-ahead
     assert planner.net.obs_dim == 4 * 11 * 11 + 5 and planner.scenario_overrides == {
         "observation": "local", "actions": 5, "sensing_radius": 5, "observe_speed": True, "observe_goal_field": True,
+        "observe_forecast": False,
     }  # fmt: skip
     assert make_planner("ppo-nav", shield_depth=1).shield_depth == 1
     with pytest.raises(ValueError, match=r"ppo planner: shield_depth must be one of \(1, 2\), got 3"):
