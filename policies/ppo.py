@@ -41,6 +41,7 @@ from marl_nav.threads import single_threaded_torch
 CHECKPOINT_DIR = Path(str(resources.files("marl_nav.policies") / "checkpoints"))  # package data
 DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "ppo"
 NAVIGATOR_CHECKPOINT = CHECKPOINT_DIR / "ppo-nav"  # the `ppo-nav` planner's run (docs/training.md)
+SPEED_CHECKPOINT = CHECKPOINT_DIR / "ppo-speed"  # the `ppo-speed` planner's run (docs/training.md)
 PPO_FORMAT, PPO_VERSION = "marl-nav/ppo-model", 1
 
 

@@ -75,6 +75,15 @@ def _ppo_nav(checkpoint: str | None = None, shield: bool = True, shield_depth: i
 PLANNERS["ppo-nav"] = _ppo_nav  # the 1x navigator: another shipped PPO run, played with the look-ahead
 
 
+def _ppo_speed(checkpoint: str | None = None, shield: bool = False, shield_depth: int = 1) -> Planner:
+    from marl_nav.policies.ppo import SPEED_CHECKPOINT, PPOPlanner  # torch only when asked for
+
+    return PPOPlanner(SPEED_CHECKPOINT if checkpoint is None else checkpoint, shield, shield_depth)
+
+
+PLANNERS["ppo-speed"] = _ppo_speed  # fast walkers: an 11x11 window and the walker forecast, played as trained
+
+
 def _descent(radius: int = 3, shield: bool = True, shield_depth: int = 1) -> Planner:
     from marl_nav.policies.descent import DescentPlanner  # its shield needs torch
 
@@ -89,7 +98,7 @@ PLANNERS["descent"] = _descent
 # action set, e.g. `marl_nav.policies.robust.LearnedLayout`); the evaluation harness applies them
 # to that planner's episodes only. A new one (e.g. `ppo`) adds its factory to PLANNERS and its
 # folder here.
-SHIPPED = {"dqn": "paper-s0", "robust": "robust", "ppo": "ppo", "ppo-nav": "ppo-nav"}
+SHIPPED = {"dqn": "paper-s0", "robust": "robust", "ppo": "ppo", "ppo-nav": "ppo-nav", "ppo-speed": "ppo-speed"}
 
 
 def shipped(name: str) -> bool:

@@ -209,3 +209,22 @@ def test_shipped_navigator_solves_the_unseen_maze_where_ppo_does_not():
         outcomes[name] = run_episodes(scenario, planner, seeds).outcome
     assert (outcomes["ppo-nav"] == Outcome.SUCCESS).all(), outcomes
     assert (outcomes["ppo"] != Outcome.SUCCESS).all(), outcomes  # 0.0 % of 1000 seeds: no detour this long
+
+
+def test_shipped_speed_policy_reads_the_forecast_and_beats_astar_at_4x():
+    from marl_nav.scenario import load_scenario
+
+    planner = make_planner("ppo-speed")
+    assert planner.checkpoint.name == "best_model.pt" and planner.checkpoint.parent.name == "ppo-speed"
+    assert (planner.shield, planner.shield_depth) == (False, 1)  # played as trained
+    assert planner.net.obs_dim == 4 * 11 * 11 + 5 + 10 and planner.scenario_overrides == {
+        "observation": "local", "actions": 5, "sensing_radius": 5, "observe_speed": True, "observe_goal_field": True,
+        "observe_forecast": True,
+    }  # fmt: skip
+    seeds = eval_seeds(60)  # the harness's first test seeds of B at 4x (1000 seeds: 67.0 % against astar's 43.7)
+    success = {}
+    for name in ("ppo-speed", "astar"):
+        player = planner if name == "ppo-speed" else make_planner(name)
+        scenario = load_scenario("B", speed=4, **getattr(player, "scenario_overrides", {}))
+        success[name] = np.mean(run_episodes(scenario, player, seeds).outcome == Outcome.SUCCESS)
+    assert success["ppo-speed"] > success["astar"] + 0.1, success
