@@ -32,7 +32,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from marl_nav.core.constants import FORECAST_FEATURES
+from marl_nav.core.constants import FORECAST_FEATURES, MAX_SPEED
 from marl_nav.policies.planner import Planner
 from marl_nav.policies.robust import LearnedLayout
 from marl_nav.policies.shield import check_options, features_risk, mask_logits
@@ -182,7 +182,13 @@ class PPOPlanner(LearnedLayout, Planner):
 
     name = "ppo"
 
-    def __init__(self, checkpoint: str | Path | None = None, shield: bool = False, shield_depth: int = 1):
+    def __init__(
+        self,
+        checkpoint: str | Path | None = None,
+        shield: bool = False,
+        shield_depth: int = 1,
+        shield_max_speed: int = 0,
+    ):
         from marl_nav.models import model_file
 
         check_options("ppo planner", shield, shield_depth)
@@ -193,7 +199,15 @@ class PPOPlanner(LearnedLayout, Planner):
                 f"ppo planner {self.checkpoint}: shield_depth=2 needs a window radius >= 2, the actor reads"
                 f" {self.net.layout['window_radius']}"
             )
-        self.shield, self.shield_depth = shield, shield_depth
+        if not (isinstance(shield_max_speed, int) and not isinstance(shield_max_speed, bool) and shield_max_speed >= 0):
+            raise ValueError(
+                f"ppo planner: shield_max_speed must be an integer >= 0 (0: every speed), got {shield_max_speed!r}"
+            )
+        if shield_max_speed and not (shield and "speed" in self.net.layout["features"]):
+            raise ValueError(
+                "ppo planner: shield_max_speed needs shield=True and an actor that reads the speed (observe_speed)"
+            )
+        self.shield, self.shield_depth, self.shield_max_speed = shield, shield_depth, shield_max_speed
 
     @classmethod
     def from_network(cls, net: PolicyNet, shield: bool = False, shield_depth: int = 1) -> PPOPlanner:
@@ -201,6 +215,7 @@ class PPOPlanner(LearnedLayout, Planner):
         check_options("ppo planner", shield, shield_depth)
         planner = cls.__new__(cls)
         planner.checkpoint, planner.net, planner.shield, planner.shield_depth = None, net, shield, shield_depth
+        planner.shield_max_speed = 0
         return planner
 
     @property
@@ -233,12 +248,15 @@ class PPOPlanner(LearnedLayout, Planner):
             )
         with torch.no_grad(), single_threaded_torch():
             window, features = self.net.split(torch.from_numpy(obs.reshape(-1, width)))
-            logits = self.net(window, features)
+            logits = played = self.net(window, features)
             if self.shield_depth == 2:  # its allowed actions are among the one-step shield's: masks compose
-                logits = mask_logits(logits, self.net.risk(window, features, depth=2))
+                played = mask_logits(logits, self.net.risk(window, features, depth=2))
             elif self.shield and not self.net.shield:  # a shielded actor has masked its logits already
-                logits = mask_logits(logits, self.net.risk(window, features))
-        return logits.argmax(-1).numpy().astype(np.int64)
+                played = mask_logits(logits, self.net.risk(window, features))
+            if self.shield_max_speed:  # the play-time shield only where the walkers' k is at most this
+                k = torch.round(features[:, self.net.layout["features"].index("speed")] * MAX_SPEED)
+                played = torch.where((k <= self.shield_max_speed)[:, None], played, logits)
+        return played.argmax(-1).numpy().astype(np.int64)
 
     def act(self, observation: np.ndarray, state=None) -> int:
         return int(self.act_batch(observation)[0])

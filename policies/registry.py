@@ -57,28 +57,30 @@ def _robust(checkpoint: str | None = None) -> Planner:
 PLANNERS["robust"] = _robust
 
 
-def _ppo(checkpoint: str | None = None, shield: bool = False, shield_depth: int = 1) -> Planner:
+def _ppo(checkpoint: str | None = None, shield: bool = False, shield_depth: int = 1, shield_max_speed: int = 0):
     from marl_nav.policies.ppo import PPOPlanner  # torch only when asked for
 
-    return PPOPlanner(checkpoint, shield, shield_depth)
+    return PPOPlanner(checkpoint, shield, shield_depth, shield_max_speed)
 
 
 PLANNERS["ppo"] = _ppo
 
 
-def _ppo_nav(checkpoint: str | None = None, shield: bool = True, shield_depth: int = 2) -> Planner:
+def _ppo_nav(checkpoint: str | None = None, shield: bool = True, shield_depth: int = 2, shield_max_speed: int = 0):
     from marl_nav.policies.ppo import NAVIGATOR_CHECKPOINT, PPOPlanner  # torch only when asked for
 
-    return PPOPlanner(NAVIGATOR_CHECKPOINT if checkpoint is None else checkpoint, shield, shield_depth)
+    return PPOPlanner(
+        NAVIGATOR_CHECKPOINT if checkpoint is None else checkpoint, shield, shield_depth, shield_max_speed
+    )
 
 
 PLANNERS["ppo-nav"] = _ppo_nav  # the 1x navigator: another shipped PPO run, played with the look-ahead
 
 
-def _ppo_speed(checkpoint: str | None = None, shield: bool = False, shield_depth: int = 1) -> Planner:
+def _ppo_speed(checkpoint: str | None = None, shield: bool = False, shield_depth: int = 1, shield_max_speed: int = 0):
     from marl_nav.policies.ppo import SPEED_CHECKPOINT, PPOPlanner  # torch only when asked for
 
-    return PPOPlanner(SPEED_CHECKPOINT if checkpoint is None else checkpoint, shield, shield_depth)
+    return PPOPlanner(SPEED_CHECKPOINT if checkpoint is None else checkpoint, shield, shield_depth, shield_max_speed)
 
 
 PLANNERS["ppo-speed"] = _ppo_speed  # fast walkers: an 11x11 window and the walker forecast, played as trained

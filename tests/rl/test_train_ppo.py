@@ -228,3 +228,29 @@ def test_shipped_speed_policy_reads_the_forecast_and_beats_astar_at_4x():
         scenario = load_scenario("B", speed=4, **getattr(player, "scenario_overrides", {}))
         success[name] = np.mean(run_episodes(scenario, player, seeds).outcome == Outcome.SUCCESS)
     assert success["ppo-speed"] > success["astar"] + 0.1, success
+
+
+def test_shield_max_speed_shields_the_slow_walkers_only():
+    from marl_nav import core
+    from marl_nav.scenario import load_scenario
+
+    plain = make_planner("ppo-speed")
+    shielded = make_planner("ppo-speed", shield=True, shield_depth=2)
+    split = make_planner("ppo-speed", shield=True, shield_depth=2, shield_max_speed=3)
+    obs = {}
+    for k in (2, 5):  # the first observations of 200 training layouts at each speed
+        scenario = load_scenario("train", speed=k, **plain.scenario_overrides)
+        obs[k] = core.observe(scenario.params(), scenario.initial_state(list(range(200))), obstacles=False)[0]
+    both = np.concatenate([obs[2], obs[5]])
+    acts = split.act_batch(both)
+    assert np.array_equal(acts[:200], shielded.act_batch(obs[2])) and np.array_equal(
+        acts[200:], plain.act_batch(obs[5])
+    )
+    for k in (2, 5):  # the shield changes some of these actions at both speeds: the split is seen
+        assert not np.array_equal(shielded.act_batch(obs[k]), plain.act_batch(obs[k])), k
+    for bad, message in [
+        ({"shield_max_speed": -1}, "shield_max_speed must be an integer >= 0"),
+        ({"shield_max_speed": 3}, "shield_max_speed needs shield=True"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            make_planner("ppo-speed", **bad)
