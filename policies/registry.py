@@ -77,13 +77,15 @@ def _ppo_nav(checkpoint: str | None = None, shield: bool = True, shield_depth: i
 PLANNERS["ppo-nav"] = _ppo_nav  # the 1x navigator: another shipped PPO run, played with the look-ahead
 
 
-def _ppo_speed(checkpoint: str | None = None, shield: bool = False, shield_depth: int = 1, shield_max_speed: int = 0):
+def _ppo_speed(checkpoint: str | None = None, shield: bool = True, shield_depth: int = 2, shield_max_speed: int = 3):
     from marl_nav.policies.ppo import SPEED_CHECKPOINT, PPOPlanner  # torch only when asked for
 
     return PPOPlanner(SPEED_CHECKPOINT if checkpoint is None else checkpoint, shield, shield_depth, shield_max_speed)
 
 
-PLANNERS["ppo-speed"] = _ppo_speed  # fast walkers: an 11x11 window and the walker forecast, played as trained
+# fast walkers: an 11x11 window and the walker forecast; the look-ahead only up to 3x, where it paid
+# on held-out episodes (scripts/shield_speed_validation.py, docs/training.md)
+PLANNERS["ppo-speed"] = _ppo_speed
 
 
 def _descent(radius: int = 3, shield: bool = True, shield_depth: int = 1) -> Planner:

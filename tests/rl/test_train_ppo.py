@@ -216,7 +216,8 @@ def test_shipped_speed_policy_reads_the_forecast_and_beats_astar_at_4x():
 
     planner = make_planner("ppo-speed")
     assert planner.checkpoint.name == "best_model.pt" and planner.checkpoint.parent.name == "ppo-speed"
-    assert (planner.shield, planner.shield_depth) == (False, 1)  # played as trained
+    # the look-ahead up to 3x (where it paid on held-out episodes), as trained above
+    assert (planner.shield, planner.shield_depth, planner.shield_max_speed) == (True, 2, 3)
     assert planner.net.obs_dim == 4 * 11 * 11 + 5 + 10 and planner.scenario_overrides == {
         "observation": "local", "actions": 5, "sensing_radius": 5, "observe_speed": True, "observe_goal_field": True,
         "observe_forecast": True,
@@ -234,9 +235,9 @@ def test_shield_max_speed_shields_the_slow_walkers_only():
     from marl_nav import core
     from marl_nav.scenario import load_scenario
 
-    plain = make_planner("ppo-speed")
-    shielded = make_planner("ppo-speed", shield=True, shield_depth=2)
-    split = make_planner("ppo-speed", shield=True, shield_depth=2, shield_max_speed=3)
+    plain = make_planner("ppo-speed", shield=False, shield_depth=1, shield_max_speed=0)
+    shielded = make_planner("ppo-speed", shield_max_speed=0)
+    split = make_planner("ppo-speed")  # its defaults: shield=True, shield_depth=2, shield_max_speed=3
     obs = {}
     for k in (2, 5):  # the first observations of 200 training layouts at each speed
         scenario = load_scenario("train", speed=k, **plain.scenario_overrides)
@@ -250,7 +251,7 @@ def test_shield_max_speed_shields_the_slow_walkers_only():
         assert not np.array_equal(shielded.act_batch(obs[k]), plain.act_batch(obs[k])), k
     for bad, message in [
         ({"shield_max_speed": -1}, "shield_max_speed must be an integer >= 0"),
-        ({"shield_max_speed": 3}, "shield_max_speed needs shield=True"),
+        ({"shield": False, "shield_depth": 1}, "shield_max_speed needs shield=True"),
     ]:
         with pytest.raises(ValueError, match=message):
             make_planner("ppo-speed", **bad)
