@@ -178,7 +178,12 @@ def load_actor(path: str | Path) -> PolicyNet:
 
 
 class PPOPlanner(LearnedLayout, Planner):
-    """Greedy policy argmax_a pi(a | s) of a PPO actor (ties: lowest action)."""
+    """Greedy policy argmax_a pi(a | s) of a PPO actor (ties: lowest action).
+
+    `shield=True` plays among the actions the one-step shield allows, `shield_depth=2` with its
+    two-step look-ahead (`marl_nav.policies.shield`); `shield_max_speed=K` (K >= 1) applies that
+    shield only where the speed feature says the walkers' k <= K, the actor as trained above it.
+    """
 
     name = "ppo"
 
