@@ -35,7 +35,8 @@ def main(argv=None) -> None:
     players = {"as trained": PPOPlanner(args.checkpoint), "look-ahead": PPOPlanner(args.checkpoint, True, 2)}
     rows = []
     for k in args.speeds:
-        overrides = {**config["scenario_overrides"], **players["as trained"].scenario_overrides, "speed": k}
+        task = {key: v for key, v in config["scenario_overrides"].items() if key != "speed_weights"}  # k is fixed
+        overrides = {**task, **players["as trained"].scenario_overrides, "speed": k}
         scenario = load_scenario(config.get("scenario", "train"), **overrides)
         rate = {
             name: float(np.mean(run_episodes(scenario, pl, seeds).outcome == Outcome.SUCCESS))
