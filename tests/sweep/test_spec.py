@@ -50,7 +50,8 @@ def test_the_grid_is_the_cross_product_of_the_axes_with_the_fixed_values():
     dwa = next(r for r in sweep.references if r.name == "dwa_speed-2")
     assert dwa.planner_args == {"horizon": 3} and len(dwa.cells) == 6
     world = {"actions": 4, "collision": "swept", "observation": "paper", "sensing_radius": None}
-    world |= {"observe_speed": False, "observe_goal_field": False, "lidar_noise": 0.0, "map_noise": 0.0}
+    world |= {"observe_speed": False, "observe_goal_field": False, "observe_forecast": False}
+    world |= {"lidar_noise": 0.0, "map_noise": 0.0}
     assert dwa.overrides == {"max_steps": 200, **world, "lidar_range": 4, "speed": 2}
     assert sweep.evaluation.scenarios == ("A", "B") and sweep.evaluation.episodes == 30
 
