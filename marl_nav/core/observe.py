@@ -125,6 +125,9 @@ def _forecast(row, side, k, base, mass, moved):
     """Write the walker forecast (`observe`) of one window, `row` an observation whose static and
     walker layers are built, into row[base : base + 10]; `mass`, `moved` (side, side) scratch."""
     cells, r = side * side, side // 2
+    if not row[cells : 2 * cells].any():  # no walker in the window: every forecast is 1 - exp(0) = 0
+        row[base : base + 10] = 0.0
+        return
     for a in range(5):
         tx, ty = r + _FORECAST_DX[a], r + _FORECAST_DY[a]
         for i in range(side):
