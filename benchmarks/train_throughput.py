@@ -245,13 +245,12 @@ def update_floor(n: int = 300) -> dict[str, float]:
         td = {"robot": {"observation": obs, "action": torch.randint(4, obs.shape[:-1])}, "next": {"robot": nxt}}
         return TensorDict(td, [32, 1 if lanes is None else lanes])
 
-    def timed(loss, per_lane, lanes):
+    def timed(loss, per_lane, lanes, skip_guards=True):
         optimizer = F.make_optimizer(cfg, loss)
-        update = F.make_update(cfg, loss, optimizer, per_lane=per_lane)
+        update = F.make_update(cfg, loss, optimizer, per_lane=per_lane, skip_guards=skip_guards)
+        for _ in range(21):  # the first compiles; DQNLoss writes into its sample, so every call gets a fresh one
+            update(batch(lanes))
         samples = [batch(lanes) for _ in range(n)]
-        update(samples[0])  # compiles
-        for s in samples[:20]:
-            update(s)
         cpu = time.process_time()
         for s in samples:
             update(s)
@@ -271,8 +270,11 @@ def update_floor(n: int = 300) -> dict[str, float]:
             8, 4, lanes, centralized=False, share_params=False, num_cells=[128, 64], activation_class=nn.ReLU
         )
         actor = F.q_value_actor(net, F.lane_action_spec(lanes))
-        out[f"DQNLoss, MultiAgentMLP(share_params=False), {lanes} lane(s)"] = timed(
-            F.make_loss(cfg, actor, reduction="none"), True, lanes
+        out[f"DQNLoss, MultiAgentMLP(share_params=False), {lanes} lane(s), guards checked"] = timed(
+            F.make_loss(cfg, actor, reduction="none"),
+            True,
+            lanes,
+            skip_guards=False,  # its vmap breaks the graph
         )
     return out
 

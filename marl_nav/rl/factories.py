@@ -288,7 +288,39 @@ def _quiet_compile_logs() -> None:
             logger.addFilter(_DropMessage(prefix))
 
 
-def make_update(cfg: TrainConfig, loss: DQNLoss, optimizer: torch.optim.Optimizer, per_lane: bool = False):
+def _unguarded_after_warmup(compiled_loss, warmup: int = 2):
+    """`compiled_loss` that, after `warmup` calls, runs without dynamo's guard evaluation.
+
+    DQNLoss reads a TensorDict and its own module tree, so its compiled forward carries about
+    1800 guards (most on tensordict internals), re-checked on every call: about a quarter of
+    the update's cost at batch 32 (benchmarks/train_throughput.py). Once the first calls have
+    compiled the one graph a loop needs, `torch.compiler.set_stance(skip_guard_eval_unsafe=True)`
+    runs that graph without re-checking them; the computation, and so every number, is the same.
+    It is unsafe only if a later call would have needed another graph: a sample of another
+    batch size or other keys than the warm-up's is refused here (the loops never make one), and
+    a recompilation dynamo still detects is raised by torch, never run silently.
+    """
+    seen: list = []
+
+    def call(sample):
+        signature = (sample.batch_size, tuple(sample.keys(True, True)))
+        if len(seen) < warmup:
+            seen.append(signature)
+            return compiled_loss(sample)
+        if signature != seen[-1]:
+            raise ValueError(
+                f"update: a sample of shape {tuple(signature[0])} and keys {signature[1]} after warm-up samples of"
+                f" shape {tuple(seen[-1][0])} and keys {seen[-1][1]}; the compiled update takes one layout"
+            )
+        with torch.compiler.set_stance("default", skip_guard_eval_unsafe=True):
+            return compiled_loss(sample)
+
+    return call
+
+
+def make_update(
+    cfg: TrainConfig, loss: DQNLoss, optimizer: torch.optim.Optimizer, per_lane: bool = False, skip_guards: bool = True
+):
     """One gradient step on a sampled mini-batch: DQNLoss, backward, Adam step; returns the loss (0-dim).
 
     With `per_lane` (the lean loop: a [batch, N] sample and `reduction="none"`), the loss minimized
@@ -299,7 +331,10 @@ def make_update(cfg: TrainConfig, loss: DQNLoss, optimizer: torch.optim.Optimize
     apart (backward runs the graph AOTAutograd derived from the compiled forward). Compiling
     the whole step instead breaks the graph at `zero_grad` and `backward` and measured slower.
     The first call compiles (a few seconds); `loss` and `optimizer` stay the objects that are
-    checkpointed (the compiled wrappers only call them).
+    checkpointed (the compiled wrappers only call them). From the third call on, the compiled
+    loss runs without dynamo's guard checks (`_unguarded_after_warmup`; `skip_guards=False`
+    keeps them, for a value network whose compiled forward breaks into several graphs, such as
+    TorchRL's vmapped `MultiAgentMLP`).
     """
     loss_call, optimizer_step = loss, optimizer.step
     if cfg.compile:
@@ -314,6 +349,8 @@ def make_update(cfg: TrainConfig, loss: DQNLoss, optimizer: torch.optim.Optimize
         )
         _quiet_compile_logs()
         loss_call, optimizer_step = torch.compile(loss), torch.compile(optimizer.step)
+        if skip_guards:
+            loss_call = _unguarded_after_warmup(loss_call)
 
     def update(sample):
         optimizer.zero_grad(set_to_none=True)

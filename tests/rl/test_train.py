@@ -205,3 +205,59 @@ def test_training_follows_the_action_set(corridor, tmp_path):
     assert TrainConfig.load(tmp_path / "config.json").actions == 9
     with pytest.raises(ValueError, match="config field 'actions' = 6 is invalid; allowed: 4, 5, 8, 9"):
         preset("paper", actions=6)
+
+
+def _update_pair(lanes: int):
+    """Two identical lane Q-networks, losses and optimizers, and a batch maker for them."""
+    import torch
+    from tensordict import TensorDict
+
+    cfg, scenario = preset("paper"), load_scenario("train")
+    parts = []
+    for _ in range(2):
+        q = F.make_stacked_q_network(cfg, list(range(lanes)), scenario)
+        loss = F.make_loss(cfg, F.make_lane_actor(q), reduction="none")
+        parts.append((q, loss, F.make_optimizer(cfg, loss)))
+    generator = torch.Generator().manual_seed(0)
+
+    def batch(size: int = 32) -> TensorDict:
+        obs = torch.rand(size, lanes, 8, generator=generator)
+        later = {"observation": torch.rand(size, lanes, 8, generator=generator)}
+        later["reward"] = torch.rand(size, lanes, 1, generator=generator)
+        later |= {k: torch.rand(size, lanes, 1, generator=generator) < 0.2 for k in ("done", "terminated")}
+        now = {"observation": obs, "action": torch.randint(4, (size, lanes), generator=generator)}
+        return TensorDict({"robot": now, "next": {"robot": later}}, [size, lanes])
+
+    return cfg, parts, batch
+
+
+def test_compiled_update_without_guard_checks_computes_what_the_guarded_one_does():
+    """After its warm-up calls the compiled loss runs without dynamo's guard evaluation: the same
+    losses and the same weights, bit for bit, as the same compiled graph with its guards checked."""
+    import torch
+
+    cfg, [(q_fast, loss_fast, opt_fast), (q_slow, loss_slow, opt_slow)], batch = _update_pair(lanes=2)
+    fast = F.make_update(cfg, loss_fast, opt_fast, per_lane=True)  # skips the guards from its third call
+    torch._dynamo.reset()
+    guarded = torch.compile(loss_slow)
+    step = torch.compile(opt_slow.step)
+    for _ in range(6):
+        sample = batch()
+        got = fast(sample.clone())
+        opt_slow.zero_grad(set_to_none=True)
+        lanes = guarded(sample)["loss"].transpose(0, 1).contiguous().mean(-1)
+        lanes.sum().backward()
+        step()
+        assert torch.equal(got, lanes.detach())
+    for a, b in zip(q_fast.parameters(), q_slow.parameters(), strict=True):
+        assert torch.equal(a, b)
+
+
+def test_compiled_update_refuses_a_sample_of_another_layout_after_warm_up():
+    cfg, [(_, loss, optimizer), _], batch = _update_pair(lanes=1)
+    update = F.make_update(cfg, loss, optimizer, per_lane=True)
+    update(batch())
+    update(batch())
+    update(batch())  # without guard checks from here on
+    with pytest.raises(ValueError, match=r"^update: a sample of shape \(16, 1\) .* takes one layout$"):
+        update(batch(16))
