@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from tensordict import TensorDict
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.data import (
@@ -303,19 +303,37 @@ def _unguarded_after_warmup(compiled_loss, warmup: int = 2):
     seen: list = []
 
     def call(sample):
-        signature = (sample.batch_size, tuple(sample.keys(True, True)))
+        signature = (sample.batch_size, _layout(sample))
         if len(seen) < warmup:
-            seen.append(signature)
+            seen.append((signature, tuple(sample.keys(True, True))))
             return compiled_loss(sample)
-        if signature != seen[-1]:
+        if signature != seen[-1][0]:
             raise ValueError(
-                f"update: a sample of shape {tuple(signature[0])} and keys {signature[1]} after warm-up samples of"
-                f" shape {tuple(seen[-1][0])} and keys {seen[-1][1]}; the compiled update takes one layout"
+                f"update: a sample of shape {tuple(sample.batch_size)} and keys {tuple(sample.keys(True, True))}"
+                f" after warm-up samples of shape {tuple(seen[-1][0][0])} and keys {seen[-1][1]}; the compiled"
+                " update takes one layout"
             )
         with torch.compiler.set_stance("default", skip_guard_eval_unsafe=True):
             return compiled_loss(sample)
 
     return call
+
+
+def _layout(td) -> tuple:
+    """A TensorDict's nested key structure, read off its key dicts (a few us; `keys(True, True)`
+    costs tens of us per call)."""
+    items = getattr(td, "_tensordict", None)
+    if not isinstance(items, dict):  # another TensorDict type: its public key view
+        return tuple(td.keys(True, True))
+    return tuple((key, _layout(value) if isinstance(value, TensorDictBase) else None) for key, value in items.items())
+
+
+def _lane_mean_grad(value: torch.Tensor) -> torch.Tensor:
+    """The gradient of `value.transpose(0, 1).contiguous().mean(-1).sum()` with respect to `value`
+    (batch, N), taken by autograd itself, so it is bitwise the tangent that chain would pass on."""
+    leaf = torch.zeros(value.shape, dtype=value.dtype, requires_grad=True)
+    leaf.transpose(0, 1).contiguous().mean(-1).sum().backward()
+    return leaf.grad
 
 
 def make_update(
@@ -352,16 +370,25 @@ def make_update(
         if skip_guards:
             loss_call = _unguarded_after_warmup(loss_call)
 
+    params = [p for group in optimizer.param_groups for p in group["params"]]
+    tangents: dict[torch.Size, torch.Tensor] = {}
+
     def update(sample):
-        optimizer.zero_grad(set_to_none=True)
+        for p in params:  # optimizer.zero_grad(set_to_none=True), without its per-call profiler wrapper
+            p.grad = None
         value = loss_call(sample)["loss"]
         if per_lane:
             # each lane's mean over a contiguous row of its batch: the same summation order
             # whatever the number of lanes (a mean over dim 0 of [batch, N] sums in another order)
-            lanes = value.transpose(0, 1).contiguous().mean(-1)
-            lanes.sum().backward()
+            with torch.no_grad():
+                lanes = value.transpose(0, 1).contiguous().mean(-1)
+            # d(sum of the lane means)/d(value) does not depend on value: backward from it directly
+            tangent = tangents.get(value.shape)
+            if tangent is None:
+                tangent = tangents[value.shape] = _lane_mean_grad(value)
+            value.backward(tangent)
             optimizer_step()
-            return lanes.detach()
+            return lanes
         value.backward()
         optimizer_step()
         return value.detach()
@@ -630,6 +657,7 @@ class LaneReplay:
     def __init__(self, storage: LazyTensorStorage):
         self.storage = storage
         self._tree = None  # the storage's leaves as nested plain dicts, bound once it is full
+        self._shapes, self._shape = None, None  # the last (index, lanes) shapes and their broadcast
 
     def write(self, cursor: int, obs, action, next_obs, result) -> None:
         storage = self.storage
@@ -649,7 +677,10 @@ class LaneReplay:
 
     def sample(self, index: torch.Tensor, lanes: torch.Tensor) -> TensorDict:
         tree = self._tree if self._tree is not None else _leaf_tree(self.storage._storage)
-        return _gather(tree, (index, lanes), torch.broadcast_shapes(index.shape, lanes.shape))
+        shapes = (index.shape, lanes.shape)
+        if shapes != self._shapes:  # broadcast_shapes costs tens of us; the loop's shapes never change
+            self._shapes, self._shape = shapes, torch.broadcast_shapes(*shapes)
+        return _gather(tree, (index, lanes), self._shape)
 
     def __len__(self) -> int:
         return len(self.storage)

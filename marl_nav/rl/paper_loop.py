@@ -256,7 +256,7 @@ def _lockstep(cfgs, outs, states, scenarios, progress: bool, position: int | Non
         explore = draws[:, 0] < eps
         action = np.minimum((draws[:, 1] * n_actions).astype(np.int64), n_actions - 1)
         if not explore.all():
-            with torch.no_grad():
+            with torch.inference_mode():
                 greedy = q_net(torch.from_numpy(envs.robot_obs)[None])[0].argmax(-1).numpy()
             action = np.where(explore, action, greedy)
 
