@@ -379,15 +379,24 @@ def main(argv: list[str] | None = None) -> int:
 
     print()
     if r := ratio("lean", "sb3"):
-        target = TARGET_VS_SB3 if r[1] >= TARGET_VS_SB3 else FALLBACK_VS_SB3
-        verdict = "met" if r[1] >= target else "NOT met"
-        print(f"lean / sb3: {r[0]:.2f}x wall, {r[1]:.2f}x CPU (target >= {TARGET_VS_SB3}x, or >= {FALLBACK_VS_SB3}x "
-              f"at DQNLoss's floor: {verdict} at {target}x)")  # fmt: skip
-        if floor and "sb3" in med:
-            best = min(floor.values())
-            ceiling = 1000 / best / med["sb3"]["cpu"]
-            print(f"  DQNLoss's best compiled update alone costs {best:.2f} CPU ms: even a loop doing nothing else "
-                  f"runs at most {ceiling:.2f}x sb3")  # fmt: skip
+        # The 1.0x fallback applies only where DQNLoss's best compiled update, measured in this
+        # run (--floor), leaves no room for 1.5x: a loop doing nothing else would be below it.
+        ceiling = 1000 / min(floor.values()) / med["sb3"]["cpu"] if floor else None
+        if r[1] >= TARGET_VS_SB3:
+            verdict = f"met at {TARGET_VS_SB3}x"
+        elif ceiling is None:
+            verdict = f"NOT met at {TARGET_VS_SB3}x (the {FALLBACK_VS_SB3}x fallback needs the floor: drop --no-floor)"
+        elif ceiling < TARGET_VS_SB3:
+            met = "met" if r[1] >= FALLBACK_VS_SB3 else "NOT met"
+            verdict = f"{met} at the {FALLBACK_VS_SB3}x fallback, DQNLoss's floor allowing at most {ceiling:.2f}x"
+        else:
+            verdict = (
+                f"NOT met at {TARGET_VS_SB3}x; DQNLoss's floor allows {ceiling:.2f}x, so the fallback does not apply"
+            )
+        print(f"lean / sb3: {r[0]:.2f}x wall, {r[1]:.2f}x CPU (target >= {TARGET_VS_SB3}x: {verdict})")
+        if ceiling is not None:
+            print(f"  DQNLoss's best compiled update alone costs {min(floor.values()):.2f} CPU ms: even a loop doing "
+                  f"nothing else runs at most {ceiling:.2f}x sb3")  # fmt: skip
     if r := ratio("lockstep", "lean"):
         verdict = "met" if r[1] >= TARGET_LOCKSTEP else "NOT met"
         print(f"lockstep ({LANES} seeds, aggregate) / lean: {r[0]:.2f}x wall, {r[1]:.2f}x CPU "
