@@ -48,9 +48,13 @@ def kill_after_first_checkpoint(out: Path, cell, kill) -> threading.Thread:
     folder = cell_folder(out, cell)
 
     def watch():
-        deadline = time.monotonic() + 120
+        # generous: on a loaded machine Ray's workers take long to start, and a watcher that gave
+        # up first would leave the kill untested (one attempt instead of two)
+        deadline = time.monotonic() + 600
         while time.monotonic() < deadline:
-            if (folder / "checkpoint.pt").is_file() and not (folder / CELL_RECORD).is_file():
+            if (folder / CELL_RECORD).is_file():
+                return  # the cell ended before its checkpoint was seen: nothing left to kill
+            if (folder / "checkpoint.pt").is_file():
                 kill(attempts(out, cell)[-1]["pid"])
                 return
             time.sleep(0.01)
@@ -81,7 +85,7 @@ def local(tmp_path_factory):
     command = [sys.executable, "-m", "marl_nav.cli", "sweep", str(sweep_file), "--out", str(out), "--workers", "1"]
     driver = subprocess.Popen(command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     killer = kill_after_first_checkpoint(out, sweep.cells[0], lambda pid: os.killpg(driver.pid, signal.SIGKILL))
-    killer.join(timeout=150)
+    killer.join(timeout=600)
     driver.wait(timeout=30)
     again = run_sweep(sweep, out, workers=1, progress=False)
     assert not again.failed and len(again.ran) == 4, again
