@@ -328,11 +328,18 @@ def _layout(td) -> tuple:
     return tuple((key, _layout(value) if isinstance(value, TensorDictBase) else None) for key, value in items.items())
 
 
+def _lane_means(value: torch.Tensor) -> torch.Tensor:
+    """Each lane's mean of a (batch, N) loss, over a contiguous row of its batch: the same
+    summation order whatever the number of lanes (a mean over dim 0 of [batch, N] sums in
+    another order)."""
+    return value.transpose(0, 1).contiguous().mean(-1)
+
+
 def _lane_mean_grad(value: torch.Tensor) -> torch.Tensor:
-    """The gradient of `value.transpose(0, 1).contiguous().mean(-1).sum()` with respect to `value`
-    (batch, N), taken by autograd itself, so it is bitwise the tangent that chain would pass on."""
+    """The gradient of `_lane_means(value).sum()` with respect to `value` (batch, N), taken by
+    autograd itself, so it is bitwise the tangent that chain would pass on."""
     leaf = torch.zeros(value.shape, dtype=value.dtype, requires_grad=True)
-    leaf.transpose(0, 1).contiguous().mean(-1).sum().backward()
+    _lane_means(leaf).sum().backward()
     return leaf.grad
 
 
@@ -378,10 +385,8 @@ def make_update(
             p.grad = None
         value = loss_call(sample)["loss"]
         if per_lane:
-            # each lane's mean over a contiguous row of its batch: the same summation order
-            # whatever the number of lanes (a mean over dim 0 of [batch, N] sums in another order)
             with torch.no_grad():
-                lanes = value.transpose(0, 1).contiguous().mean(-1)
+                lanes = _lane_means(value)
             # d(sum of the lane means)/d(value) does not depend on value: backward from it directly
             tangent = tangents.get(value.shape)
             if tangent is None:
