@@ -32,6 +32,13 @@ floor measured by `--floor`), lockstep >= 6x lean (aggregate env steps). The ful
 (one seed <= 3 min, ten seeds <= 10 min) are timed by the `marl-nav train` runs themselves
 (docs/performance.md); the script prints what its rates project for a full run.
 
+With the floor it also times, in isolation, the lean loop's other parts (env step and replay
+write, mini-batch gather, acting, reset) for 1 and 10 lanes, and a reference update: the same
+gradient step written as one compiled function without DQNLoss (checked against DQNLoss's
+gradient before it is timed). From these it prints lower bounds: the CPU seconds a full run's
+loop needs at least, and the lockstep / lean ratio the floors allow, with DQNLoss and with the
+reference update.
+
     python benchmarks/train_throughput.py                  # 3 runs of 3000 env steps each, with --floor
     python benchmarks/train_throughput.py --runs 5         # the figures of docs/performance.md
     python benchmarks/train_throughput.py --breakdown --only torchrl   # the Collector loop, piece by piece
@@ -57,6 +64,7 @@ from marl_nav.rl.config import preset
 TARGET_VS_SB3, FALLBACK_VS_SB3, TARGET_LOCKSTEP = 1.5, 1.0, 6.0
 LANES = 10  # seeds of the lockstep contender
 FULL_RUN_STEPS = 110_000  # env steps of one full 3000-episode paper run (104-122 k measured)
+FULL_RUN_STEPS_PER_EPISODE = FULL_RUN_STEPS / 3000  # mean episode length of a full run
 
 
 FIRST_UPDATE: list[tuple[float, float]] = []  # (wall, CPU) seconds of each torchrl run's first gradient step
@@ -279,6 +287,143 @@ def update_floor(n: int = 300) -> dict[str, float]:
     return out
 
 
+def fused_reference(lanes: int, n: int = 300) -> float:
+    """CPU ms of the same gradient step for `lanes` lanes written as one compiled function, without DQNLoss.
+
+    A reference, not a contender: the lanes' 8-128-64-4 MLPs as stacked weights (one batched
+    matmul per layer, as `StackedMLP`), Q(s, a), the same-network target of eq. 8, MSE per lane,
+    `torch.func.grad` and Adam written out, all in one `torch.compile(fullgraph=True)` graph,
+    guards skipped after warm-up. It measures what the loop would gain by leaving TorchRL's loss,
+    which the paper preset keeps (docs/performance.md).
+    """
+    from torch.func import grad
+
+    sizes = [8, 128, 64, 4]
+    params = {}
+    for j, (i, o) in enumerate(zip(sizes, sizes[1:], strict=False)):
+        params[f"w{j}"] = torch.randn(lanes, i, o) / i**0.5
+        params[f"b{j}"] = torch.zeros(lanes, 1, o)
+    moments = {k: (torch.zeros_like(v), torch.zeros_like(v)) for k, v in params.items()}
+    count = torch.zeros(())
+
+    def q(ps, x):  # x (lanes, batch, 8)
+        for j in range(3):
+            x = torch.baddbmm(ps[f"b{j}"], x, ps[f"w{j}"])
+            x = torch.relu(x) if j < 2 else x
+        return x
+
+    def td_loss(ps, obs, action, reward, next_obs, terminated):
+        chosen = q(ps, obs).gather(-1, action[..., None])[..., 0]
+        target = reward + 0.95 * q(ps, next_obs).max(-1).values.detach() * ~terminated
+        return ((chosen - target) ** 2).mean(-1).sum()  # the sum of the lanes' mean TD losses
+
+    def step(*sample):
+        grads = grad(td_loss)(params, *sample)
+        count.add_(1)
+        for k, g in grads.items():
+            m, v = moments[k]
+            m.mul_(0.9).add_(g, alpha=0.1)
+            v.mul_(0.999).addcmul_(g, g, value=0.001)
+            params[k].sub_(1e-3 * (m / (1 - 0.9**count)) / ((v / (1 - 0.999**count)).sqrt() + 1e-8))
+
+    def batch():
+        shape = (lanes, 32)
+        return (
+            torch.rand(*shape, 8),
+            torch.randint(4, shape),
+            torch.rand(shape),
+            torch.rand(*shape, 8),
+            torch.rand(shape) < 0.1,  # terminated
+        )
+
+    _check_reference(lanes, params, td_loss, batch())
+    torch._dynamo.reset()
+    compiled = torch.compile(step, fullgraph=True)
+    for _ in range(21):
+        compiled(*batch())
+    samples = [batch() for _ in range(n)]
+    with torch.compiler.set_stance(skip_guard_eval_unsafe=True):
+        cpu = time.process_time()
+        for s in samples:
+            compiled(*s)
+        return 1000 * (time.process_time() - cpu) / n
+
+
+def _check_reference(lanes: int, params: dict, td_loss, sample) -> None:
+    """The reference computes DQNLoss's gradient: from the same weights and mini-batch its
+    `torch.func.grad` equals the gradient DQNLoss's backward leaves (to float rounding);
+    refuses to time it otherwise."""
+    from tensordict import TensorDict
+    from torch.func import grad
+
+    from marl_nav.rl import factories as F
+    from marl_nav.scenario import load_scenario
+
+    cfg = preset("paper")
+    q_net = F.make_stacked_q_network(cfg, list(range(lanes)), load_scenario("train"))
+    loss = F.make_loss(cfg, F.make_lane_actor(q_net), reduction="none")
+    with torch.no_grad():  # the stacked weights into the reference's layout: w (N, in, out), b (N, 1, out)
+        for j in range(3):
+            params[f"w{j}"].copy_(q_net.weights[j].transpose(1, 2))
+            params[f"b{j}"].copy_(q_net.biases[j])
+    obs, action, reward, next_obs, terminated = (x.transpose(0, 1) for x in sample)  # (32, N, ...)
+    flags = terminated[..., None]
+    later = {"observation": next_obs, "reward": reward[..., None], "done": flags, "terminated": flags}
+    td = TensorDict({"robot": {"observation": obs, "action": action}, "next": {"robot": later}}, [32, lanes])
+    F._lane_means(loss(td)["loss"]).sum().backward()
+    grads = grad(td_loss)(params, *sample)
+    for j in range(3):
+        pairs = ((grads[f"w{j}"], q_net.weights[j].grad.transpose(1, 2)), (grads[f"b{j}"], q_net.biases[j].grad))
+        if not all(torch.allclose(mine, theirs, rtol=1e-4, atol=1e-6) for mine, theirs in pairs):
+            raise AssertionError(f"the reference's gradient of layer {j} is not DQNLoss's")
+
+
+def loop_parts(lanes: int, n: int = 2000) -> dict[str, float]:
+    """CPU ms of the lean loop's other parts, in isolation, for `lanes` lanes: per iteration,
+    stepping the lanes' envs and writing the step's transitions, gathering a mini-batch per lane,
+    acting (the stacked Q-network's greedy action); per ended episode, its env's reset."""
+    from marl_nav.rl import factories as F
+    from marl_nav.scenario import load_scenario
+
+    cfg, scenario = preset("paper"), load_scenario("train")
+    seeds = list(range(lanes))
+    q_net = F.make_stacked_q_network(cfg, seeds, scenario)
+    envs = F.make_lane_envs(cfg, seeds, [scenario] * lanes)
+    replay = F.LaneReplay(F.make_lane_storage(cfg))
+    rng = np.random.default_rng(0)
+    lane_index = torch.arange(lanes)
+    step_cpu = reset_cpu = 0.0
+    resets = 0
+    for i in range(n):  # random moves: episodes end (and reset) far more often than in training
+        obs, action = envs.robot_obs, rng.integers(4, size=lanes)
+        cpu = time.process_time()
+        result = envs.step(action)
+        replay.write(i % cfg.buffer_size, obs, action, envs.robot_obs, result)
+        step_cpu += time.process_time() - cpu
+        ended = np.flatnonzero(result.terminated | result.truncated)
+        cpu = time.process_time()
+        envs.reset(ended)
+        reset_cpu += time.process_time() - cpu
+        resets += ended.size
+    out = {"env step + replay write (per iteration)": 1000 * step_cpu / n}
+
+    def act():
+        with torch.inference_mode():
+            return q_net(torch.from_numpy(envs.robot_obs)[None])[0].argmax(-1).numpy()
+
+    def gather():
+        replay.sample(torch.randint(len(replay), (cfg.batch_size, lanes)), lane_index)
+
+    for name, fn in (("mini-batch gather (per iteration)", gather), ("acting (per greedy iteration)", act)):
+        fn()
+        cpu = time.process_time()
+        for _ in range(n):
+            fn()
+        out[name] = 1000 * (time.process_time() - cpu) / n
+    out["env reset (per ended episode)"] = 1000 * reset_cpu / max(resets, 1)
+    return out
+
+
 def breakdown(n: int = 1000) -> dict[str, float]:
     """CPU milliseconds per call of each piece of the TorchRL paper loop, in isolation."""
     from marl_nav.rl import factories as F
@@ -341,6 +486,13 @@ def main(argv: list[str] | None = None) -> int:
         floor = update_floor()
         for name, ms in floor.items():
             print(f"  {name:62s} {ms:6.2f}")
+        fused = {lanes: fused_reference(lanes) for lanes in (1, LANES)}
+        for lanes, ms in fused.items():
+            print(f"  {f'reference: the same step, {lanes} lane(s), one compiled function, no DQNLoss':62s} {ms:6.2f}")
+        print("CPU ms per iteration of the lean loop's other parts in isolation (1 lane / 10 lanes):")
+        parts = {lanes: loop_parts(lanes) for lanes in (1, LANES)}
+        for name in parts[1]:
+            print(f"  {name:62s} {parts[1][name]:6.2f} / {parts[LANES][name]:6.2f}")
     rates: dict[str, dict[str, list[float]]] = {name: {"wall": [], "cpu": []} for name in args.only}
     compile_times: dict[str, list[tuple[float, float]]] = {}
     for run in range(args.runs):
@@ -404,6 +556,35 @@ def main(argv: list[str] | None = None) -> int:
     for a, b in (("lean", "plain"), ("torchrl", "sb3"), ("eager", "sb3")):
         if r := ratio(a, b):
             print(f"{a} / {b}: {r[0]:.2f}x wall, {r[1]:.2f}x CPU")
+    if floor:
+        # Lower bounds from the parts' floors: every iteration pays at least its update, its
+        # envs' step and write and its gather, each as cheap as alone; every episode its reset.
+        # Acting is left out (the share of greedy steps varies with epsilon): the bounds hold anyway.
+        stacked = {lanes: floor[f"DQNLoss, StackedMLP, {lanes} lane(s) (the lean loop's)"] for lanes in (1, LANES)}
+
+        def per_iteration(lanes: int, update_ms: float) -> float:
+            p = parts[lanes]
+            resets = lanes / FULL_RUN_STEPS_PER_EPISODE * p["env reset (per ended episode)"]
+            return (
+                update_ms
+                + p["env step + replay write (per iteration)"]
+                + p["mini-batch gather (per iteration)"]
+                + resets
+            )
+
+        one, ref = per_iteration(1, stacked[1]), per_iteration(1, fused[1])
+        print(f"a full single-seed run (~{FULL_RUN_STEPS} steps and updates) costs at least "
+              f"{FULL_RUN_STEPS * one / 1000:.0f} CPU s of loop with DQNLoss ({one:.2f} ms per step, the update "
+              f"{stacked[1]:.2f}); with the one-function reference update {FULL_RUN_STEPS * ref / 1000:.0f} CPU s "
+              "(target: 180 s of wall clock, selection and evaluation included)")  # fmt: skip
+        ten, ten_ref = per_iteration(LANES, stacked[LANES]), per_iteration(LANES, fused[LANES])
+        print(f"lockstep ({LANES} seeds) costs at least {ten:.2f} CPU ms per iteration with DQNLoss (the update "
+              f"{stacked[LANES]:.2f}), {ten_ref:.2f} with the reference update: at these floors "
+              f"{LANES * one / ten:.2f}x / {LANES * ref / ten_ref:.2f}x one lane's (target {TARGET_LOCKSTEP}x)")  # fmt: skip
+        if "lean" in med:
+            print(
+                f"  and at most {LANES * 1000 / ten / med['lean']['cpu']:.2f}x this run's measured lean rate with DQNLoss"
+            )
     for name, seeds in (("lean", 1), ("lockstep", LANES)):
         if name in med:
             projected = FULL_RUN_STEPS * seeds / med[name]["cpu"]
