@@ -65,7 +65,8 @@ class PolicyNet(nn.Module):
     features: the order of the env's flat observation). `network="cnn"`: 3x3 convolutions (padding
     1, ReLU) over the window, flattened and joined with the features, then the MLP. Leading dims
     are free: window (..., C, S, S), features (..., F) -> (..., out). `shield=True` (an actor only)
-    sets the logits of the actions the one-step shield vetoes to -1e9 (`marl_nav.policies.shield`).
+    sets the logits of the actions the one-step shield vetoes to -1e9 (`marl_nav.policies.shield`);
+    with `shield_max_speed=K` (K >= 1, needs the speed feature) only where the walkers' k <= K.
     `blind` names window channels the network never reads (they enter as zeros; the shield still
     sees them): an ablation of what the robot senses.
     """
@@ -79,9 +80,13 @@ class PolicyNet(nn.Module):
         cnn_channels=(16, 32),
         shield=False,
         blind=(),
+        shield_max_speed: int = 0,
     ):
         super().__init__()
         self.layout, self.network, self.shield = dict(layout), network, bool(shield)
+        if shield_max_speed and not (self.shield and "speed" in layout["features"]):
+            raise ValueError("PolicyNet: shield_max_speed needs shield=True and the speed feature (observe_speed)")
+        self.shield_max_speed = int(shield_max_speed)
         unknown = sorted(set(blind) - set(layout["channels"]))
         if unknown:
             raise ValueError(f"blind channels {unknown}: not in the window; allowed: {', '.join(layout['channels'])}")
@@ -121,7 +126,11 @@ class PolicyNet(nn.Module):
             x = torch.cat([x, features], -1)
         logits = self.mlp(x)
         if self.shield:
-            logits = mask_logits(logits, self.risk(window, features))
+            masked = mask_logits(logits, self.risk(window, features))
+            if self.shield_max_speed:  # unshielded where the walkers are faster than shield_max_speed
+                k = torch.round(features[..., self.layout["features"].index("speed")] * MAX_SPEED)
+                masked = torch.where((k <= self.shield_max_speed)[..., None], masked, logits)
+            logits = masked
         return logits
 
     def risk(self, window: torch.Tensor, features: torch.Tensor, depth: int = 1) -> torch.Tensor:
@@ -149,6 +158,7 @@ def ppo_payload(actor: PolicyNet, **extra) -> dict:
         "hidden": list(actor.hidden),
         "cnn_channels": list(actor.cnn_channels),
         "shield": actor.shield,
+        "shield_max_speed": actor.shield_max_speed,
         "blind": list(actor.blind),
         "n_actions": actor.out,
         "state_dict": {k: v.detach().clone() for k, v in actor.state_dict().items()},
@@ -168,7 +178,7 @@ def load_actor(path: str | Path) -> PolicyNet:
         raise CheckpointError(f"{path}: version {obj.get('version')!r} is not supported; allowed: {PPO_VERSION}")
     net = PolicyNet(
         obj["layout"], obj["n_actions"], obj["hidden"], obj["network"], obj["cnn_channels"], obj.get("shield", False),
-        obj.get("blind", ()),
+        obj.get("blind", ()), obj.get("shield_max_speed", 0),
     )  # fmt: skip
     try:
         net.load_state_dict(obj["state_dict"])
@@ -256,7 +266,9 @@ class PPOPlanner(LearnedLayout, Planner):
             logits = played = self.net(window, features)
             if self.shield_depth == 2:  # its allowed actions are among the one-step shield's: masks compose
                 played = mask_logits(logits, self.net.risk(window, features, depth=2))
-            elif self.shield and not self.net.shield:  # a shielded actor has masked its logits already
+            elif self.shield and (not self.net.shield or self.net.shield_max_speed):
+                # an actor shielded at every speed has masked its logits already; one shielded up to its own
+                # shield_max_speed is masked here at every speed
                 played = mask_logits(logits, self.net.risk(window, features))
             if self.shield_max_speed:  # the play-time shield only where the walkers' k is at most this
                 k = torch.round(features[:, self.net.layout["features"].index("speed")] * MAX_SPEED)

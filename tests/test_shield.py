@@ -145,6 +145,33 @@ def test_shielded_network_masks_and_the_planner_shield_matches_it(tmp_path):
         PPOPlanner(tmp_path / "model.pt", shield_depth=2)
 
 
+def test_shield_max_speed_in_the_network_masks_only_the_slow_walkers(tmp_path):
+    torch.manual_seed(0)
+    plain = PolicyNet(LAYOUT, 5, (8,))
+    shielded = PolicyNet(LAYOUT, 5, (8,), shield=True)
+    upto2 = PolicyNet(LAYOUT, 5, (8,), shield=True, shield_max_speed=2)
+    for net in (shielded, upto2):
+        net.load_state_dict(plain.state_dict())
+    rng = np.random.default_rng(2)
+    cells = (rng.random((300, 3, 3, 3)) < 0.2).astype(np.float32)
+    k = rng.integers(1, 5, 300)  # walker speeds 1x-4x
+    features = np.concatenate([rng.uniform(-1, 1, (300, 4)), k[:, None] / 16], 1).astype(np.float32)
+    obs = torch.from_numpy(np.concatenate([cells.reshape(300, -1), features], 1))
+    slow = torch.from_numpy(k <= 2)
+    mine, masked, raw = (net.forward_flat(obs).detach() for net in (upto2, shielded, plain))
+    assert torch.equal(mine[slow], masked[slow]) and torch.equal(mine[~slow], raw[~slow])
+    assert (masked[~slow] == MASKED).any()  # above 2x the full shield would have vetoed some moves
+    torch.save(ppo_payload(upto2), tmp_path / "model.pt")
+    assert load_actor(tmp_path / "model.pt").shield_max_speed == 2
+    # a play-time shield (without a maximum) masks every speed, whatever the actor's own maximum
+    assert np.array_equal(
+        PPOPlanner.from_network(upto2, shield=True).act_batch(obs.numpy()),
+        PPOPlanner.from_network(shielded).act_batch(obs.numpy()),
+    )
+    with pytest.raises(ValueError, match="shield_max_speed needs shield=True and the speed feature"):
+        PolicyNet(LAYOUT, 5, (8,), shield_max_speed=2)
+
+
 def test_planner_two_step_shield_plays_its_allowed_actions_over_any_actor():
     layout = LAYOUT | {"window_radius": 2}
     torch.manual_seed(0)

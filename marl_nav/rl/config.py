@@ -164,6 +164,11 @@ class TrainConfig(JsonConfig):
         "PPO: the actor plays under the one-step safety shield (marl_nav.policies.shield: moves a seen walker can"
         " spoil are vetoed when a safer one exists), in training and when played; needs --observation local",
     )
+    shield_max_speed: int = _param(
+        0,
+        "PPO with --shield: the shield only in episodes whose walkers' speed k is at most this (0: every speed),"
+        " the actor unshielded above it, as a planner with shield_max_speed plays; needs --observe-speed",
+    )
     blind_channels: tuple[str, ...] = _param(
         (),
         "PPO: local-window channels the actor and critic never read (zeroed; e.g. walkers_before): an ablation of"
@@ -263,6 +268,10 @@ class TrainConfig(JsonConfig):
         }
         local_ppo = self.algorithm == "ppo" and self.observation == "local"
         checks["shield"] = (not self.shield or local_ppo, "false, or true with --algorithm ppo and --observation local")
+        checks["shield_max_speed"] = (
+            self.shield_max_speed == 0 or (self.shield_max_speed >= 1 and self.shield and self.observe_speed),
+            "0, or an integer >= 1 with --shield and --observe-speed",
+        )
         checks["blind_channels"] = (
             not self.blind_channels or (local_ppo and set(self.blind_channels) <= set(CHANNELS)),
             f"none, or with --algorithm ppo and --observation local some of {', '.join(CHANNELS)}",

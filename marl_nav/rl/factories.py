@@ -562,7 +562,10 @@ def make_robot_actor_critic(cfg: TrainConfig, env):
 
     layout = observation_layout(env.params)
     n_actions = env.full_action_spec[ACTION].space.n
-    net = PolicyNet(layout, n_actions, cfg.hidden, cfg.network, cfg.cnn_channels, cfg.shield, cfg.blind_channels)
+    net = PolicyNet(
+        layout, n_actions, cfg.hidden, cfg.network, cfg.cnn_channels, cfg.shield, cfg.blind_channels,
+        cfg.shield_max_speed,
+    )  # fmt: skip
     actor = ProbabilisticActor(
         TensorDictModule(net, in_keys=[WINDOW, FEATURES], out_keys=[LOGITS]),
         in_keys={"logits": LOGITS},

@@ -153,6 +153,12 @@ def test_config_refusals(room):
         tiny(room, shield=True, observation="paper", network="mlp")
     with pytest.raises(ValueError, match="'blind_channels' = .'motion',. is invalid; allowed: none, or with"):
         tiny(room, blind_channels=("motion",))
+    for bad in ({"shield": False}, {"observe_speed": False}):
+        with pytest.raises(ValueError, match="'shield_max_speed' = 2 is invalid; allowed: 0, or an integer >= 1 with"):
+            tiny(room, **({"shield": True, "observe_speed": True, "shield_max_speed": 2} | bad))
+    cfg = tiny(room, shield=True, shield_max_speed=2)
+    actor, _ = F.make_robot_actor_critic(cfg, F.make_env(cfg, seed=0))
+    assert actor.module[0].module.shield_max_speed == 2
 
 
 def test_blind_channels_are_not_read(room, tmp_path):
