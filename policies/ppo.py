@@ -32,10 +32,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from marl_nav.core.constants import FORECAST_FEATURES, MAX_SPEED
+from marl_nav.core.constants import FORECAST_FEATURES
 from marl_nav.policies.planner import Planner
 from marl_nav.policies.robust import LearnedLayout
-from marl_nav.policies.shield import check_options, features_risk, mask_logits
+from marl_nav.policies.shield import check_options, features_risk, mask_logits, up_to_speed
 from marl_nav.threads import single_threaded_torch
 
 CHECKPOINT_DIR = Path(str(resources.files("marl_nav.policies") / "checkpoints"))  # package data
@@ -128,8 +128,7 @@ class PolicyNet(nn.Module):
         if self.shield:
             masked = mask_logits(logits, self.risk(window, features))
             if self.shield_max_speed:  # unshielded where the walkers are faster than shield_max_speed
-                k = torch.round(features[..., self.layout["features"].index("speed")] * MAX_SPEED)
-                masked = torch.where((k <= self.shield_max_speed)[..., None], masked, logits)
+                masked = up_to_speed(masked, logits, features, self.layout["features"], self.shield_max_speed)
             logits = masked
         return logits
 
@@ -271,8 +270,7 @@ class PPOPlanner(LearnedLayout, Planner):
                 # shield_max_speed is masked here at every speed
                 played = mask_logits(logits, self.net.risk(window, features))
             if self.shield_max_speed:  # the play-time shield only where the walkers' k is at most this
-                k = torch.round(features[:, self.net.layout["features"].index("speed")] * MAX_SPEED)
-                played = torch.where((k <= self.shield_max_speed)[:, None], played, logits)
+                played = up_to_speed(played, logits, features, self.net.layout["features"], self.shield_max_speed)
         return played.argmax(-1).numpy().astype(np.int64)
 
     def act(self, observation: np.ndarray, state=None) -> int:

@@ -47,6 +47,8 @@ from __future__ import annotations
 
 import torch
 
+from marl_nav.core.constants import MAX_SPEED
+
 STATIC, WALKERS = 0, 1  # channel order of the local window (marl_nav.core.LOCAL_CHANNELS)
 BLOCKED, OCCUPIED = 1000, 100  # the risk of a static target, of a target a walker stands on
 ESCAPE = BLOCKED + 1  # depth 2: one step of risk outweighs any escape (0, 1 or BLOCKED)
@@ -126,12 +128,27 @@ def features_risk(
     (..., F) named `feature_names` (k from "speed" = k / 16; 1 without it) -> (..., n)."""
     from marl_nav.core import action_deltas
 
-    lead, names = features.shape[:-1], list(feature_names)
-    k = 1  # without observe_speed the shield assumes 1x
-    if "speed" in names:
-        k = torch.round(features[..., names.index("speed")] * 16).to(torch.int64).reshape(-1)
+    lead = features.shape[:-1]
+    k = feature_speed(features, feature_names)
+    if isinstance(k, torch.Tensor):
+        k = k.reshape(-1)
     risk = risk_levels(window.reshape(-1, *window.shape[-3:]), k, action_deltas(n_actions), depth)
     return risk.reshape(*lead, -1)
+
+
+def feature_speed(features: torch.Tensor, feature_names) -> torch.Tensor | int:
+    """The walkers' speed k the features carry ("speed" = k / MAX_SPEED), (...,) int64; without
+    the speed feature, 1 (the shield then assumes 1x)."""
+    names = list(feature_names)
+    if "speed" not in names:
+        return 1
+    return torch.round(features[..., names.index("speed")] * MAX_SPEED).to(torch.int64)
+
+
+def up_to_speed(shielded: torch.Tensor, plain: torch.Tensor, features: torch.Tensor, feature_names, max_speed: int):
+    """Logits (..., n): `shielded` where the features' walker speed k <= max_speed, `plain` above."""
+    slow = torch.as_tensor(feature_speed(features, feature_names) <= max_speed)
+    return torch.where(slow[..., None], shielded, plain)
 
 
 def allowed(risk: torch.Tensor) -> torch.Tensor:
