@@ -234,9 +234,18 @@ DEFAULT = ["lean", "lockstep", "sb3", "plain"]
 COMPILED = ("lean", "lockstep", "torchrl")  # their first gradient step compiles: timed apart
 
 
+def _sample(obs, action, reward, next_obs, terminated):
+    """A mini-batch in the lean loop's layout, TensorDict [32, N]: obs / next_obs (32, N, 8), action,
+    reward and terminated (32, N); done is terminated (no truncation)."""
+    from tensordict import TensorDict
+
+    flags = terminated[..., None]
+    later = {"observation": next_obs, "reward": reward[..., None], "done": flags, "terminated": flags}
+    return TensorDict({"robot": {"observation": obs, "action": action}, "next": {"robot": later}}, action.shape)
+
+
 def update_floor(n: int = 300) -> dict[str, float]:
     """CPU ms per compiled gradient step in isolation (DQNLoss forward, backward, Adam), on random batches of 32."""
-    from tensordict import TensorDict
     from torch import nn
     from torchrl.modules import MultiAgentMLP
 
@@ -246,12 +255,11 @@ def update_floor(n: int = 300) -> dict[str, float]:
     cfg, scenario = preset("paper"), load_scenario("train")
 
     def batch(lanes: int | None):
-        shape = [32] if lanes is None else [32, lanes]
-        obs = torch.rand(*shape[:1], *([1] if lanes is None else [lanes]), 8)
-        nxt = {"observation": torch.rand_like(obs), "reward": torch.rand(*obs.shape[:-1], 1)}
-        nxt |= {k: torch.zeros(*obs.shape[:-1], 1, dtype=torch.bool) for k in ("done", "terminated")}
-        td = {"robot": {"observation": obs, "action": torch.randint(4, obs.shape[:-1])}, "next": {"robot": nxt}}
-        return TensorDict(td, [32, 1 if lanes is None else lanes])
+        shape = (32, 1 if lanes is None else lanes)
+        obs = torch.rand(*shape, 8)
+        return _sample(
+            obs, torch.randint(4, shape), torch.rand(shape), torch.rand_like(obs), torch.zeros(shape, dtype=bool)
+        )
 
     def timed(loss, per_lane, lanes, skip_guards=True):
         optimizer = F.make_optimizer(cfg, loss)
@@ -353,7 +361,6 @@ def _check_reference(lanes: int, params: dict, td_loss, sample) -> None:
     """The reference computes DQNLoss's gradient: from the same weights and mini-batch its
     `torch.func.grad` equals the gradient DQNLoss's backward leaves (to float rounding);
     refuses to time it otherwise."""
-    from tensordict import TensorDict
     from torch.func import grad
 
     from marl_nav.rl import factories as F
@@ -366,11 +373,7 @@ def _check_reference(lanes: int, params: dict, td_loss, sample) -> None:
         for j in range(3):
             params[f"w{j}"].copy_(q_net.weights[j].transpose(1, 2))
             params[f"b{j}"].copy_(q_net.biases[j])
-    obs, action, reward, next_obs, terminated = (x.transpose(0, 1) for x in sample)  # (32, N, ...)
-    flags = terminated[..., None]
-    later = {"observation": next_obs, "reward": reward[..., None], "done": flags, "terminated": flags}
-    td = TensorDict({"robot": {"observation": obs, "action": action}, "next": {"robot": later}}, [32, lanes])
-    F._lane_means(loss(td)["loss"]).sum().backward()
+    F._lane_means(loss(_sample(*(x.transpose(0, 1) for x in sample)))["loss"]).sum().backward()  # (32, N, ...)
     grads = grad(td_loss)(params, *sample)
     for j in range(3):
         pairs = ((grads[f"w{j}"], q_net.weights[j].grad.transpose(1, 2)), (grads[f"b{j}"], q_net.biases[j].grad))
