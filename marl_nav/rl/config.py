@@ -31,6 +31,7 @@ from marl_nav.scenario import OVERRIDES
 
 LOSSES = ("l2", "smooth_l1")
 EPS_SCHEDULES = ("episode", "linear")
+LR_SCHEDULES = ("constant", "linear")
 TARGETS = ("none", "hard", "soft")
 LOOPS = ("lean", "collector")
 LOGGERS = ("csv", "tensorboard", "wandb", "none")
@@ -182,6 +183,10 @@ class TrainConfig(JsonConfig):
     entropy_coeff: float = _param(0.01, "PPO: entropy bonus weight")
     critic_coeff: float = _param(0.5, "PPO: critic loss weight")
     max_grad_norm: float = _param(0.5, "PPO: gradient norm clipping")
+    lr_schedule: str = _param(
+        "constant",
+        "PPO: 'constant', or 'linear': Adam's rate falls linearly over the budget, lr x (1 - b / n) in batch b of n",
+    )
     checkpoint_every: int = _param(500, "write a checkpoint every this many episodes (and at the end)")
     eval_episodes: int = _param(100, "greedy evaluation episodes per test map at the end (0: skip)")
     eval_scenarios: tuple[str, ...] = _param(("A", "B", "C", "D"), "test maps of the final greedy evaluation")
@@ -227,6 +232,10 @@ class TrainConfig(JsonConfig):
             "entropy_coeff": (self.entropy_coeff >= 0, ">= 0"),
             "critic_coeff": (self.critic_coeff > 0, "> 0"),
             "max_grad_norm": (self.max_grad_norm > 0, "> 0"),
+            "lr_schedule": (
+                self.lr_schedule == "constant" or (self.lr_schedule in LR_SCHEDULES and self.algorithm == "ppo"),
+                "constant, or linear with --algorithm ppo",
+            ),
             "loss": (self.loss in LOSSES, ", ".join(LOSSES)),
             "target": (self.target in TARGETS, ", ".join(TARGETS)),
             "actions": (self.actions in ACTION_SETS, ", ".join(map(str, ACTION_SETS))),
@@ -450,6 +459,7 @@ def add_config_arguments(
             "loss": LOSSES,
             "target": TARGETS,
             "eps_schedule": EPS_SCHEDULES,
+            "lr_schedule": LR_SCHEDULES,
             "actions": sorted(ACTION_SETS),
             "collision": COLLISION_READINGS,
             "loop": LOOPS,

@@ -514,6 +514,16 @@ def make_ppo_loss(cfg, actor, critic, group: str = OBSTACLE):
     return loss
 
 
+def make_lr_schedule(cfg, optimizer):
+    """`cfg.lr_schedule`'s learning rate per collected batch: None ('constant'), or for 'linear' a
+    `LambdaLR` that sets Adam's rate to lr x (1 - b / n) for batch b = 0..n-1 of the budget's
+    n = ceil(max_env_steps / batch_frames) batches; step it after each batch's update."""
+    if cfg.lr_schedule == "constant":
+        return None
+    n = max(1, math.ceil(cfg.max_env_steps / cfg.batch_frames))
+    return torch.optim.lr_scheduler.LambdaLR(optimizer, lambda b: max(0.0, 1.0 - b / n))
+
+
 PPO_LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")  # what a PPO step minimizes, summed
 PPO_LOGGED_TERMS = (*PPO_LOSS_TERMS, "entropy", "kl_approx", "clip_fraction")
 

@@ -6,7 +6,8 @@ TorchRL's `Collector` over the batched `NavEnv`, finished envs reset automatical
    the log-probability), the scenario's obstacle module moves the walkers, the env steps;
 2. advantages: GAE over each env's T steps with the critic (`ClipPPOLoss.value_estimator`);
 3. `epochs` passes of shuffled minibatches of `minibatch_size` env steps: `ClipPPOLoss` (clipped
-   ratio objective, critic loss, entropy bonus), gradient-norm clipping, Adam step;
+   ratio objective, critic loss, entropy bonus), gradient-norm clipping, Adam step (`lr_schedule`
+   'linear': the rate falls by lr / n after each of the budget's n batches);
 4. every finished episode is logged; every `select_every` batches (and at the last) the greedy
    actor is validated on held-out training episodes and the best snapshot kept
    (`marl_nav.rl.selection`, as the DQN loops do).
@@ -61,6 +62,7 @@ def train_ppo(cfg: TrainConfig, out: str | Path, resume: bool = False, progress:
     policy = TensorDictSequential(actor, *([obstacles] if obstacles is not None else []))
     loss_fn = F.make_ppo_loss(cfg, actor, critic, group=F.ROBOT)
     optimizer = torch.optim.Adam(loss_fn.parameters(), lr=cfg.lr)
+    schedule = F.make_lr_schedule(cfg, optimizer)  # None: the constant rate
     collector = F.make_rollout_collector(env, policy, cfg, total_frames=cfg.max_env_steps)
     log = EpisodeLog(out / "log.csv", columns=LOG_COLUMNS)
     batches_log = EpisodeLog(out / "batches.csv", columns=BATCH_COLUMNS)
@@ -84,6 +86,9 @@ def train_ppo(cfg: TrainConfig, out: str | Path, resume: bool = False, progress:
         # --- PPO: GAE advantages, then epochs of shuffled minibatches (ClipPPOLoss, Adam) -------
         mean, steps = F.ppo_update(cfg, loss_fn, optimizer, data)
         counters["updates"] += steps
+        lr = optimizer.param_groups[0]["lr"]  # this batch's rate
+        if schedule is not None:
+            schedule.step()
         collector.update_policy_weights_()
         counters["batch"] += 1
 
@@ -118,6 +123,7 @@ def train_ppo(cfg: TrainConfig, out: str | Path, resume: bool = False, progress:
             for key in ("success", "reward", *LOGGED_TERMS):
                 if not math.isnan(row[key]):
                     logger.log_scalar(f"train/{key}", float(row[key]), step=counters["env_steps"])
+            logger.log_scalar("train/lr", lr, step=counters["env_steps"])
             if recent:
                 logger.log_scalar("train/success_100", float(np.mean(recent)), step=counters["env_steps"])
         last = counters["env_steps"] >= cfg.max_env_steps or counters["episode"] >= cfg.episodes

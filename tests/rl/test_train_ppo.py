@@ -161,6 +161,24 @@ def test_config_refusals(room):
     assert actor.module[0].module.shield_max_speed == 2
 
 
+def test_linear_lr_schedule_falls_per_batch_to_lr_over_n(room, tmp_path):
+    from marl_nav.rl.config import preset as dqn_preset
+
+    with pytest.raises(ValueError, match="'lr_schedule' = 'linear' is invalid; allowed: constant, or linear with"):
+        dqn_preset("robust", lr_schedule="linear")
+    with pytest.raises(ValueError, match="'lr_schedule' = 'cosine' is invalid"):
+        tiny(room, lr_schedule="cosine")
+    cfg = tiny(room, lr_schedule="linear", logger="csv", max_env_steps=16 * 32 * 3, select_every=0, eval_episodes=0)
+    train(cfg, tmp_path / "lin", progress=False)
+    (rates,) = (tmp_path / "lin" / "logs").rglob("train/lr.csv")
+    steps, lrs = np.loadtxt(rates, delimiter=",", ndmin=2).T
+    assert steps.tolist() == [512, 1024, 1536] and np.allclose(lrs, [1e-3, 1e-3 * 2 / 3, 1e-3 / 3])
+    train(replace(cfg, lr_schedule="constant"), tmp_path / "const", progress=False)
+    lin, const = ((tmp_path / run / "log.csv").read_text().splitlines() for run in ("lin", "const"))
+    first = sum(int(row.split(",")[-1]) <= 1024 for row in const[1:])  # episodes of the first two batches
+    assert lin[: first + 1] == const[: first + 1] and lin != const  # the same first update, then slower ones
+
+
 def test_blind_channels_are_not_read(room, tmp_path):
     from marl_nav.core import LOCAL_CHANNELS
     from marl_nav.policies.ppo import load_actor, ppo_payload
