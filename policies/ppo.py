@@ -5,7 +5,9 @@ static cells, walkers now and one step earlier and, with `observe_goal_field`, t
 distance to the goal, then the goal offset, position and speed); `state` is ignored. By default
 it loads the shipped run `policies/checkpoints/ppo/` (made by the command in docs/training.md,
 "--preset ppo"); given a run directory it loads the selected snapshot `best_model.pt`, else the
-final `model.pt`.
+final `model.pt`. Several checkpoints separated by commas (`ppo:checkpoint=runs/a,runs/b`) play as
+one policy (`ActorEnsemble`): the argmax of the mean of their action probabilities; they must read
+the same layout and agree on the shield they were trained under.
 
 The network file records the observation layout it was trained on (observation, window radius,
 channel and feature names, action count); the evaluation harness gives the planner's episodes
@@ -19,6 +21,7 @@ planner = PPOPlanner()                 # the shipped run
 planner = PPOPlanner("runs/ppo-s0")    # a run directory: its best_model.pt, else model.pt
 planner = PPOPlanner(shield=True)      # vetoed by the one-step shield (marl_nav.policies.shield)
 planner = PPOPlanner(shield_depth=2)   # the shield with its two-step look-ahead (implies shield=True)
+planner = PPOPlanner("runs/ppo-s0,runs/ppo-s1")  # two runs as one policy: their mean action probabilities
 actions = planner.act_batch(observations)  # (B, D) flat local observations -> (B,) int64
 ```
 """
@@ -186,6 +189,35 @@ def load_actor(path: str | Path) -> PolicyNet:
     return net.eval()
 
 
+class ActorEnsemble(nn.Module):
+    """Several PPO actors of one observation layout played as one policy: the log of the mean of
+    their action probabilities (an action every member masks keeps probability 0). It reads, splits
+    and shields as its first member; `members` is the list of `(path, actor)`."""
+
+    def __init__(self, members: list[tuple[Path, PolicyNet]]):
+        super().__init__()
+        (first_path, first), *others = members
+        for path, actor in others:
+            for what in ("layout", "out", "shield", "shield_max_speed"):
+                if getattr(actor, what) != getattr(first, what):
+                    raise ValueError(
+                        f"ppo planner ensemble: {path} has {what} {getattr(actor, what)!r}, {first_path} has"
+                        f" {getattr(first, what)!r}; the members of an ensemble must agree"
+                    )
+        self.actors = nn.ModuleList(actor for _, actor in members)
+        self.paths = [path for path, _ in members]
+        self.layout, self.out, self.shield, self.shield_max_speed = (
+            first.layout,
+            first.out,
+            first.shield,
+            first.shield_max_speed,
+        )
+        self.obs_dim, self.split, self.risk = first.obs_dim, first.split, first.risk
+
+    def forward(self, window: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
+        return torch.stack([actor(window, features).softmax(-1) for actor in self.actors]).mean(0).log()
+
+
 class PPOPlanner(LearnedLayout, Planner):
     """Greedy policy argmax_a pi(a | s) of a PPO actor (ties: lowest action).
 
@@ -206,8 +238,12 @@ class PPOPlanner(LearnedLayout, Planner):
         from marl_nav.models import model_file
 
         check_options("ppo planner", shield, shield_depth)
-        self.checkpoint = model_file(checkpoint if checkpoint is not None else DEFAULT_CHECKPOINT)
-        self.net = load_actor(self.checkpoint)
+        paths = [model_file(p) for p in str(checkpoint if checkpoint is not None else DEFAULT_CHECKPOINT).split(",")]
+        if len(paths) == 1:
+            self.checkpoint, self.net = paths[0], load_actor(paths[0])
+        else:  # "a,b,...": one policy from several runs (ActorEnsemble)
+            self.checkpoint = ",".join(map(str, paths))
+            self.net = ActorEnsemble([(path, load_actor(path)) for path in paths])
         if shield_depth == 2 and self.net.layout["window_radius"] < 2:
             raise ValueError(
                 f"ppo planner {self.checkpoint}: shield_depth=2 needs a window radius >= 2, the actor reads"

@@ -9,6 +9,7 @@ import torch
 from tensordict.nn import TensorDictSequential
 from torchrl.envs.utils import check_env_specs
 
+from marl_nav import core
 from marl_nav.core import FORECAST_FEATURES, Outcome
 from marl_nav.evaluation import eval_seeds, run_episodes
 from marl_nav.models import CheckpointError
@@ -103,6 +104,29 @@ def test_a_run_with_the_forecast_plays_with_it(room, tmp_path):
         planner.reset(scenario.with_overrides(observe_forecast=False), scenario.initial_state([0]), 0)
     with pytest.raises(ValueError, match="reads 211 observation values, the scenario gives 201"):
         planner.act_batch(np.zeros((2, 201), np.float32))
+
+
+def test_an_ensemble_plays_the_argmax_of_its_members_mean_probabilities(room, run, tmp_path):
+    from marl_nav.models import atomic_torch_save
+    from marl_nav.policies.ppo import load_actor, ppo_payload
+
+    out, _ = run
+    last, first = out / "model.pt", tmp_path / "other.pt"
+    other = load_actor(last)
+    with torch.no_grad():  # a second actor: the run's with its output layer moved
+        other.mlp[-1].weight.add_(torch.randn(other.mlp[-1].weight.shape, generator=torch.Generator().manual_seed(0)))
+    atomic_torch_save(ppo_payload(other), first)
+    scenario = F.make_scenario(tiny(room), room)
+    obs = core.observe(scenario.params(), scenario.initial_state(list(range(64))), obstacles=False)[0]
+    ensemble = PPOPlanner(f"{first},{last}")
+    with torch.no_grad():
+        p_first, p_last = (load_actor(p).forward_flat(torch.from_numpy(obs)).softmax(-1) for p in (first, last))
+    assert (p_first - p_last).abs().max() > 0.01  # two different snapshots
+    assert np.array_equal(ensemble.act_batch(obs), ((p_first + p_last) / 2).argmax(-1).numpy())
+    assert np.array_equal(PPOPlanner(f"{last},{last}").act_batch(obs), PPOPlanner(last).act_batch(obs))
+    atomic_torch_save(dict(ppo_payload(other), shield=True), tmp_path / "m.pt")  # trained under the shield
+    with pytest.raises(ValueError, match=f"ensemble: {tmp_path / 'm.pt'} has shield True, {last} has False; the memb"):
+        PPOPlanner(f"{last},{tmp_path / 'm.pt'}")
 
 
 def test_planner_refuses_a_dqn_file(tmp_path):
@@ -256,7 +280,6 @@ def test_shipped_speed_policy_reads_the_forecast_and_beats_astar_at_4x():
 
 
 def test_shield_max_speed_shields_the_slow_walkers_only():
-    from marl_nav import core
     from marl_nav.scenario import load_scenario
 
     plain = make_planner("ppo-speed", shield=False, shield_depth=1, shield_max_speed=0)
