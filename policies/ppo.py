@@ -7,7 +7,7 @@ it loads the shipped run `policies/checkpoints/ppo/` (made by the command in doc
 "--preset ppo"); given a run directory it loads the selected snapshot `best_model.pt`, else the
 final `model.pt`. Several checkpoints separated by commas (`ppo:checkpoint=runs/a,runs/b`) play as
 one policy (`ActorEnsemble`): the argmax of the mean of their action probabilities; they must read
-the same layout and agree on the shield they were trained under.
+the same layout.
 
 The network file records the observation layout it was trained on (observation, window radius,
 channel and feature names, action count); the evaluation harness gives the planner's episodes
@@ -192,13 +192,16 @@ def load_actor(path: str | Path) -> PolicyNet:
 class ActorEnsemble(nn.Module):
     """Several PPO actors of one observation layout played as one policy: the log of the mean of
     their action probabilities (an action every member masks keeps probability 0). It reads, splits
-    and shields as its first member; `members` is the list of `(path, actor)`."""
+    and shields as its first member; `members` is the list of `(path, actor)`. Members trained
+    under the shield and without it may mix: the ensemble counts as shielded at every speed only
+    if every member is (`shield`, and `shield_max_speed` the largest of theirs), so that a planner's
+    play-time shield masks wherever some member was not masked in training."""
 
     def __init__(self, members: list[tuple[Path, PolicyNet]]):
         super().__init__()
         (first_path, first), *others = members
         for path, actor in others:
-            for what in ("layout", "out", "shield", "shield_max_speed"):
+            for what in ("layout", "out"):
                 if getattr(actor, what) != getattr(first, what):
                     raise ValueError(
                         f"ppo planner ensemble: {path} has {what} {getattr(actor, what)!r}, {first_path} has"
@@ -206,12 +209,10 @@ class ActorEnsemble(nn.Module):
                     )
         self.actors = nn.ModuleList(actor for _, actor in members)
         self.paths = [path for path, _ in members]
-        self.layout, self.out, self.shield, self.shield_max_speed = (
-            first.layout,
-            first.out,
-            first.shield,
-            first.shield_max_speed,
-        )
+        actors = [actor for _, actor in members]
+        self.layout, self.out = first.layout, first.out
+        self.shield = all(actor.shield for actor in actors)
+        self.shield_max_speed = max(actor.shield_max_speed for actor in actors) if self.shield else 0
         self.obs_dim, self.split, self.risk = first.obs_dim, first.split, first.risk
 
     def forward(self, window: torch.Tensor, features: torch.Tensor) -> torch.Tensor:

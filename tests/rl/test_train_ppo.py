@@ -124,9 +124,20 @@ def test_an_ensemble_plays_the_argmax_of_its_members_mean_probabilities(room, ru
     assert (p_first - p_last).abs().max() > 0.01  # two different snapshots
     assert np.array_equal(ensemble.act_batch(obs), ((p_first + p_last) / 2).argmax(-1).numpy())
     assert np.array_equal(PPOPlanner(f"{last},{last}").act_batch(obs), PPOPlanner(last).act_batch(obs))
-    atomic_torch_save(dict(ppo_payload(other), shield=True), tmp_path / "m.pt")  # trained under the shield
-    with pytest.raises(ValueError, match=f"ensemble: {tmp_path / 'm.pt'} has shield True, {last} has False; the memb"):
+    renamed = [name if name != "speed" else "k" for name in other.layout["features"]]  # another layout, same sizes
+    atomic_torch_save(dict(ppo_payload(other), layout=dict(other.layout, features=renamed)), tmp_path / "m.pt")
+    with pytest.raises(ValueError, match=f"ensemble: {tmp_path / 'm.pt'} has layout .*, {last} has .*; the members"):
         PPOPlanner(f"{last},{tmp_path / 'm.pt'}")
+
+    # a member trained under the shield beside one trained without: the play-time shield masks for both
+    from marl_nav.policies.shield import allowed
+
+    atomic_torch_save(dict(ppo_payload(other), shield=True), tmp_path / "s.pt")
+    mixed = PPOPlanner(f"{last},{tmp_path / 's.pt'}", shield=True)
+    assert not mixed.net.shield and PPOPlanner(f"{tmp_path / 's.pt'},{tmp_path / 's.pt'}").net.shield
+    ok = allowed(mixed.net.risk(*mixed.net.split(torch.from_numpy(obs))))
+    taken = torch.from_numpy(mixed.act_batch(obs))[:, None]
+    assert torch.gather(ok, -1, taken).all() and (~ok).any()
 
 
 def test_planner_refuses_a_dqn_file(tmp_path):
