@@ -192,7 +192,7 @@ def load_actor(path: str | Path) -> PolicyNet:
 class ActorEnsemble(nn.Module):
     """Several PPO actors of one observation layout played as one policy: the log of the mean of
     their action probabilities (an action every member masks keeps probability 0). It reads, splits
-    and shields as its first member; `members` is the list of `(path, actor)`. Members trained
+    and shields as its first member; `members` is the list of `(path, actor)` (paths name the files in errors). Members trained
     under the shield and without it may mix: the ensemble counts as shielded at every speed only
     if every member is (`shield`, and `shield_max_speed` the largest of theirs), so that a planner's
     play-time shield masks wherever some member was not masked in training."""
@@ -208,11 +208,9 @@ class ActorEnsemble(nn.Module):
                         f" {getattr(first, what)!r}; the members of an ensemble must agree"
                     )
         self.actors = nn.ModuleList(actor for _, actor in members)
-        self.paths = [path for path, _ in members]
-        actors = [actor for _, actor in members]
         self.layout, self.out = first.layout, first.out
-        self.shield = all(actor.shield for actor in actors)
-        self.shield_max_speed = max(actor.shield_max_speed for actor in actors) if self.shield else 0
+        self.shield = all(actor.shield for actor in self.actors)
+        self.shield_max_speed = max(actor.shield_max_speed for actor in self.actors) if self.shield else 0
         self.obs_dim, self.split, self.risk = first.obs_dim, first.split, first.risk
 
     def forward(self, window: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
