@@ -155,6 +155,10 @@ def _train_one(args, out: Path, cfg, resume: bool) -> int:
 def _train_seeds(args, out: Path, cfgs, dirs: list[Path], resume: bool) -> int:
     from marl_nav.rl import paper_loop
 
+    if cfgs[0].algorithm != "dqn":
+        raise ValueError(
+            f"--seeds trains DQN seeds in lockstep; --algorithm {cfgs[0].algorithm} trains one seed per run (--seed)"
+        )
     if cfgs[0].loop != "lean":
         raise ValueError("--seeds trains in lockstep with the lean loop; --loop collector trains one seed per process")
     summaries = paper_loop.run(cfgs, dirs, resume=resume, progress=not args.no_progress, workers=args.workers)

@@ -16,6 +16,8 @@ Presets:
   bounded by env steps (`max_env_steps`) rather than episodes (docs/training.md).
 - `ppo` (ours): TorchRL's ClipPPOLoss with GAE (`marl_nav.rl.train_ppo`), an actor-critic over
   the local window with the goal field, 5 actions (wait), many envs, a budget in env steps.
+- `imitate` (ours): DAgger (`marl_nav.rl.train_imitate`): the PPO preset's actor learns to act as
+  `hindsight` with the same 11x11 window, on the randomized tasks with mazes, 1x-6x.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ LR_SCHEDULES = ("constant", "linear")
 TARGETS = ("none", "hard", "soft")
 LOOPS = ("lean", "collector")
 LOGGERS = ("csv", "tensorboard", "wandb", "none")
-ALGORITHMS = ("dqn", "ppo")
+ALGORITHMS = ("dqn", "ppo", "dagger")
 CHANNELS = LOCAL_CHANNELS  # the local window's channels (--blind-channels)
 NETWORKS = ("mlp", "cnn")
 
@@ -83,10 +85,13 @@ class TrainConfig(JsonConfig):
     """Hyper-parameters of one DQN training run (defaults: the paper protocol)."""
 
     preset: str = _param(
-        "paper", "named set of defaults: 'paper' (as written in the paper), 'improved', 'robust' or 'ppo' (ours)"
+        "paper",
+        "named set of defaults: 'paper' (as written in the paper), 'improved', 'robust', 'ppo' or 'imitate' (ours)",
     )
     algorithm: str = _param(
-        "dqn", "'dqn' (the paper's, the DQN loops) or 'ppo' (ClipPPOLoss with GAE, marl_nav.rl.train_ppo)"
+        "dqn",
+        "'dqn' (the paper's, the DQN loops), 'ppo' (ClipPPOLoss with GAE, marl_nav.rl.train_ppo) or 'dagger'"
+        " (imitation of --expert, marl_nav.rl.train_imitate)",
     )
     scenario: str = _param("train", "scenario to train on: a shipped name (train, A-D) or a TOML path")
     scenario_overrides: dict[str, Any] = field(
@@ -176,8 +181,8 @@ class TrainConfig(JsonConfig):
         " the sensing (the shield still sees them)",
     )
     rollout_steps: int = _param(128, "PPO: steps of every env per collected batch (a batch is num_envs x this)")
-    epochs: int = _param(4, "PPO: passes over each batch")
-    minibatch_size: int = _param(512, "PPO: env steps per gradient step")
+    epochs: int = _param(4, "PPO: passes over each batch; DAgger: over every label after each round")
+    minibatch_size: int = _param(512, "PPO: env steps per gradient step; DAgger: labels per gradient step")
     gae_lambda: float = _param(0.95, "PPO: GAE lambda")
     clip_epsilon: float = _param(0.2, "PPO: ratio clipping")
     entropy_coeff: float = _param(0.01, "PPO: entropy bonus weight")
@@ -187,6 +192,17 @@ class TrainConfig(JsonConfig):
         "constant",
         "PPO: 'constant', or 'linear': Adam's rate falls linearly over the budget, lr x (1 - b / n) in batch b of n",
     )
+    expert: str = _param("hindsight", "DAgger: the planner the actor learns to act as (a registered name)")
+    expert_args: dict[str, Any] = field(
+        default_factory=dict,
+        metadata={"help": "DAgger: the expert's keyword arguments as KEY=VALUE (e.g. radius=5 unseen=uniform)"},
+    )
+    rounds: int = _param(8, "DAgger: rounds of play and fit; the expert drives round 0, the actor every later one")
+    round_episodes: int = _param(800, "DAgger: episodes per round, every step labelled with the expert's action")
+    drive_shield_depth: int = _param(
+        2, "DAgger: the actor drives its rounds (and is validated) under the shield with this look-ahead (0: none)"
+    )
+    processes: int = _param(2, "DAgger: worker processes playing the rounds (the run does not depend on it)")
     checkpoint_every: int = _param(500, "write a checkpoint every this many episodes (and at the end)")
     eval_episodes: int = _param(100, "greedy evaluation episodes per test map at the end (0: skip)")
     eval_scenarios: tuple[str, ...] = _param(("A", "B", "C", "D"), "test maps of the final greedy evaluation")
@@ -295,6 +311,19 @@ class TrainConfig(JsonConfig):
                     f"1..num_envs x rollout_steps ({self.batch_frames})",
                 ),
             }
+        checks |= {
+            "rounds": (self.rounds >= 1, ">= 1"),
+            "round_episodes": (self.round_episodes >= 1 and self.rounds * self.round_episodes < 10_000_000,
+                               ">= 1, with rounds x round_episodes < 10,000,000"),
+            "drive_shield_depth": (self.drive_shield_depth in (0, 1, 2), "0, 1, 2"),
+            "processes": (self.processes >= 1, ">= 1"),
+        }  # fmt: skip
+        if self.algorithm == "dagger":  # the actor is the PPO preset's PolicyNet over the local window
+            checks |= {
+                "observation": (self.observation == "local", "local (DAgger's actor reads the local window)"),
+                "shield": (not self.shield, "false with --algorithm dagger (the actor drives under --drive-shield-depth)"),
+                "blind_channels": (not self.blind_channels, "none with --algorithm dagger"),
+            }  # fmt: skip
         self.refuse_invalid(checks)
         own = {f.name for f in fields(self)}
         for key in self.scenario_overrides:
@@ -410,6 +439,31 @@ PRESETS: dict[str, dict[str, Any]] = {
         # the randomized task: start and goal, 2-8 walkers and their speed 1x-6x drawn per episode
         "scenario_overrides": {"speed": [1, 6], "n_obstacles": [2, 8], "random_start_goal": True},
     },
+    # ours: docs/training.md, "--preset imitate": DAgger from `hindsight` with the same 11x11 window
+    "imitate": {
+        "algorithm": "dagger",
+        "observation": "local",
+        "sensing_radius": 5,
+        "observe_goal_field": True,
+        "observe_speed": True,
+        "observe_forecast": True,
+        "actions": 5,
+        "hidden": (256, 256),
+        "lr": 1e-3,
+        "epochs": 8,
+        "minibatch_size": 1024,
+        "expert": "hindsight",
+        "expert_args": {"radius": 5, "unseen": "uniform"},
+        "select_every": 1,  # rounds
+        "episodes": 10_000_000,
+        "scenario_overrides": {
+            "speed": [1, 6],
+            "speed_weights": [2, 1, 1, 2, 2, 1],
+            "n_obstacles": [2, 8],
+            "random_start_goal": True,
+            "maze_share": 0.25,
+        },
+    },
 }
 
 
@@ -500,8 +554,9 @@ def given_fields(args: argparse.Namespace, cls) -> dict[str, Any]:
 def config_from_args(args: argparse.Namespace, base: TrainConfig | None = None) -> TrainConfig:
     """The preset (or `base`, e.g. a resumed run's config) with the flags the user gave applied."""
     given = given_fields(args, TrainConfig)
-    if "scenario_overrides" in given:
-        given["scenario_overrides"] = parse_assignments(given["scenario_overrides"], _flag("scenario_overrides"))
+    for key in ("scenario_overrides", "expert_args"):
+        if key in given:
+            given[key] = parse_assignments(given[key], _flag(key))
     if base is not None:
         return replace(base, **given)
     return preset(args.preset or "paper", **given)

@@ -43,6 +43,10 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
         from marl_nav.rl.train_ppo import train_ppo
 
         return train_ppo(cfg, out, resume=resume, progress=progress)
+    if cfg.algorithm == "dagger":  # imitation of a planner, its own flat loop (marl_nav.rl.train_imitate)
+        from marl_nav.rl.train_imitate import train_dagger
+
+        return train_dagger(cfg, out, resume=resume, progress=progress)
     if cfg.loop == "lean":  # the paper protocol's lean loop, one lane (marl_nav.rl.paper_loop)
         from marl_nav.rl import paper_loop
 

@@ -1,0 +1,108 @@
+"""DAgger from a planner (`--algorithm dagger`): a tiny run that learns, rounds that do not depend on
+the worker count, the `ppo` planner playing its actor, and the refusals."""
+
+import csv
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from marl_nav.core import Outcome
+from marl_nav.evaluation import eval_seeds, run_episodes
+from marl_nav.policies.planner import RandomPlanner
+from marl_nav.policies.registry import make_planner
+from marl_nav.rl import factories as F
+from marl_nav.rl import train_imitate as T
+from marl_nav.rl.config import preset
+from marl_nav.rl.train import train
+
+
+def tiny(room, **changes):
+    cfg = preset(
+        "imitate", scenario=room, max_steps=12, sensing_radius=3, scenario_overrides={}, expert_args={"samples": 16},
+        rounds=3, round_episodes=40, hidden=(32, 32), epochs=30, minibatch_size=64, processes=1, select_episodes=50,
+        eval_episodes=200, eval_scenarios=(room,), logger="none",
+    )  # fmt: skip
+    return replace(cfg, **changes)
+
+
+@pytest.fixture(scope="module")
+def run(room, tmp_path_factory):
+    out = tmp_path_factory.mktemp("dagger")
+    return out, train(tiny(room), out, progress=False)
+
+
+def rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_tiny_dagger_learns_far_above_random(room, run):
+    out, summary = run
+    scenario = F.make_scenario(tiny(room), room)
+    random = np.mean(run_episodes(scenario, RandomPlanner(), eval_seeds(200)).outcome == Outcome.SUCCESS)
+    learned = summary["evaluation"][room]["success_rate"]
+    assert random < 0.25 and learned > random + 0.5, (random, learned)
+    for name in ("config.json", "log.csv", "rounds.csv", "model.pt", "model-r2.pt", "best_model.pt", "selection.csv"):
+        assert (out / name).is_file(), name
+    log, rounds = rows(out / "log.csv"), rows(out / "rounds.csv")
+    assert len(log) == 3 * 40 and [r["driver"] for r in log[::40]] == ["expert", "actor", "actor"]
+    assert [int(r["round"]) for r in rounds] == [0, 1, 2]
+    # every step played is labelled: the labels of a round are the steps of its episodes
+    for r in rounds:
+        assert int(r["new_labels"]) == sum(int(e["steps"]) for e in log if e["round"] == r["round"])
+    assert summary["labels"] == sum(int(e["steps"]) for e in log)
+
+
+def test_rounds_do_not_depend_on_the_worker_count(room, run, tmp_path):
+    out, _ = run
+    cfg = replace(tiny(room), rounds=2, select_every=0, eval_episodes=0, processes=2)
+    train(cfg, tmp_path / "two", progress=False)
+    assert (tmp_path / "two" / "log.csv").read_text().splitlines() == (out / "log.csv").read_text().splitlines()[:81]
+    first, second = (torch.load(p / "model-r1.pt", weights_only=False) for p in (out, tmp_path / "two"))
+    for key, value in first["state_dict"].items():
+        assert torch.equal(value, second["state_dict"][key]), key
+
+
+def test_play_labels_every_step_with_the_experts_action(room):
+    cfg = tiny(room)
+    obs, labels, outcomes, steps = T.play_labelled(cfg, None, T.round_seeds(cfg, 0)[:5])
+    assert len(obs) == len(labels) == steps.sum() and obs.dtype == np.float32
+    # the expert drove: replaying its episodes gives the same outcomes
+    expert = T.make_expert(cfg)
+    again = run_episodes(F.make_scenario(cfg), expert, T.round_seeds(cfg, 0)[:5])
+    assert again.outcome.tolist() == outcomes.tolist() and again.steps.tolist() == steps.tolist()
+
+
+def test_round_seeds_avoid_the_frozen_ranges(room):
+    cfg = tiny(room, seed=3, rounds=5, round_episodes=1000)
+    seeds = np.concatenate([T.round_seeds(cfg, r) for r in range(5)])
+    assert len(set(seeds.tolist())) == 5000 and seeds.min() >= T.TRAIN_SEED_BASE > 3_001_000
+    assert set(seeds.tolist()).isdisjoint(T.round_seeds(replace(cfg, seed=4), 0).tolist())
+
+
+def test_the_ppo_planner_plays_the_actor_as_the_run_evaluated_it(room, run):
+    out, summary = run
+    planner = make_planner("ppo", checkpoint=str(out / "model.pt"), shield_depth=2)
+    scenario = F.make_scenario(tiny(room), room)
+    success = np.mean(run_episodes(scenario, planner, eval_seeds(200)).outcome == Outcome.SUCCESS)
+    assert success == summary["evaluation"][room]["success_rate"]
+
+
+def test_refusals_in_one_line(room, tmp_path):
+    for changes, words in [
+        ({"observation": "paper"}, "'observation' = 'paper' is invalid; allowed: local"),
+        ({"shield": True}, "'shield' = True is invalid"),
+        ({"drive_shield_depth": 3}, "'drive_shield_depth' = 3 is invalid; allowed: 0, 1, 2"),
+        ({"rounds": 0}, "'rounds' = 0 is invalid"),
+    ]:
+        with pytest.raises(ValueError, match=words) as err:
+            tiny(room, **changes)
+        assert "\n" not in str(err.value)
+    with pytest.raises(ValueError, match="unknown planner 'nope'") as err:
+        train(tiny(room, expert="nope"), tmp_path / "x", progress=False)
+    assert "\n" not in str(err.value)
+    with pytest.raises(ValueError, match="enter") as err:  # hindsight refuses the "enter" reading before any play
+        train(tiny(room, collision="enter"), tmp_path / "y", progress=False)
+    assert "\n" not in str(err.value) and not (tmp_path / "y" / "log.csv").exists()
