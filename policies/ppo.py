@@ -45,6 +45,7 @@ CHECKPOINT_DIR = Path(str(resources.files("marl_nav.policies") / "checkpoints"))
 DEFAULT_CHECKPOINT = CHECKPOINT_DIR / "ppo"
 NAVIGATOR_CHECKPOINT = CHECKPOINT_DIR / "ppo-nav"  # the `ppo-nav` planner's run (docs/training.md)
 SPEED_CHECKPOINT = CHECKPOINT_DIR / "ppo-speed"  # the `ppo-speed` planner's run (docs/training.md)
+IMITATE_CHECKPOINT = CHECKPOINT_DIR / "imitate"  # the `imitate` planner's run: --preset imitate (docs/training.md)
 PPO_FORMAT, PPO_VERSION = "marl-nav/ppo-model", 1
 
 
@@ -148,6 +149,27 @@ class PolicyNet(nn.Module):
     def forward_flat(self, obs: torch.Tensor) -> torch.Tensor:
         """The same from flat observations (..., D)."""
         return self(*self.split(obs))
+
+
+def round_snapshots(run: str | Path, members: int) -> str:
+    """The last `members` round snapshots `model-rR.pt` of a DAgger run directory (`--preset imitate`),
+    joined by commas as an ensemble checkpoint; a one-line error if the folder has fewer."""
+    import re
+
+    run = Path(run)
+    rounds = sorted(
+        (int(m.group(1)), path)
+        for path in run.glob("model-r*.pt")
+        if (m := re.fullmatch(r"model-r(\d+)\.pt", path.name))
+    )
+    if not isinstance(members, int) or isinstance(members, bool) or members < 1:
+        raise ValueError(f"imitate planner: members must be an integer >= 1, got {members!r}")
+    if len(rounds) < members:
+        raise ValueError(
+            f"{run}: {len(rounds)} round snapshots (model-rR.pt), the ensemble needs {members};"
+            " give a DAgger run directory or fewer members"
+        )
+    return ",".join(str(path) for _, path in rounds[-members:])
 
 
 def ppo_payload(actor: PolicyNet, **extra) -> dict:

@@ -88,6 +88,28 @@ def _ppo_speed(checkpoint: str | None = None, shield: bool = True, shield_depth:
 PLANNERS["ppo-speed"] = _ppo_speed
 
 
+def _imitate(
+    checkpoint: str | None = None,
+    members: int = 3,
+    shield: bool = True,
+    shield_depth: int = 2,
+    shield_max_speed: int = 0,
+):
+    from pathlib import Path
+
+    from marl_nav.policies.ppo import IMITATE_CHECKPOINT, PPOPlanner, round_snapshots  # torch only when asked for
+
+    run = IMITATE_CHECKPOINT if checkpoint is None else checkpoint
+    if Path(run).is_dir():  # a DAgger run: its last `members` round snapshots as one policy
+        run = round_snapshots(run, members)
+    return PPOPlanner(run, shield, shield_depth, shield_max_speed)
+
+
+# the actor that learned to act as `hindsight` with its own 11x11 window (`--preset imitate`, DAgger):
+# the last three rounds' snapshots as one policy, under the look-ahead it drove its rounds with
+PLANNERS["imitate"] = _imitate
+
+
 def _descent(radius: int = 3, shield: bool = True, shield_depth: int = 1) -> Planner:
     from marl_nav.policies.descent import DescentPlanner  # its shield needs torch
 
@@ -102,7 +124,14 @@ PLANNERS["descent"] = _descent
 # action set, e.g. `marl_nav.policies.robust.LearnedLayout`); the evaluation harness applies them
 # to that planner's episodes only. A new one (e.g. `ppo`) adds its factory to PLANNERS and its
 # folder here.
-SHIPPED = {"dqn": "paper-s0", "robust": "robust", "ppo": "ppo", "ppo-nav": "ppo-nav", "ppo-speed": "ppo-speed"}
+SHIPPED = {
+    "dqn": "paper-s0",
+    "robust": "robust",
+    "ppo": "ppo",
+    "ppo-nav": "ppo-nav",
+    "ppo-speed": "ppo-speed",
+    "imitate": "imitate",
+}
 
 
 def shipped(name: str) -> bool:

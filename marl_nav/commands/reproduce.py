@@ -9,7 +9,7 @@ marl-nav reproduce --no-unseen           # Tables 1 and 2 only
 ```
 
 Runs `compare` (maps A-D), `stress` (one map, speeds 1x..6x) and `compare --suite unseen`
-(Table 3) for the shipped learned planners (dqn, and robust, ppo, ppo-nav and ppo-speed when their checkpoints are
+(Table 3) for the shipped learned planners (dqn, and robust, ppo, ppo-nav, ppo-speed and imitate when their checkpoints are
 shipped: `marl_nav.policies.registry.SHIPPED`), dwa, astar and oracle on the frozen test seeds,
 in one pass over a pool of worker processes (a cell two tables share, the stress map at 1x, is
 played once). A learned planner plays with its own observation layout and action set (its
@@ -38,7 +38,7 @@ from marl_nav.commands.compare import (
 from marl_nav.commands.stress import DEFAULT_SCENARIO, DEFAULT_SPEEDS, parse_speeds
 
 # Every planner of the reproduction, in table order; the learned ones only when shipped.
-REPRODUCE_PLANNERS = ("dqn", "robust", "ppo", "ppo-nav", "ppo-speed", "dwa", "astar", "oracle")
+REPRODUCE_PLANNERS = ("dqn", "robust", "ppo", "ppo-nav", "ppo-speed", "imitate", "dwa", "astar", "oracle")
 
 
 def default_planners() -> tuple[str, ...]:

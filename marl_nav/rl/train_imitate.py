@@ -134,15 +134,21 @@ def _play_chunk(cfg_json: str, weights: dict | None, seeds: np.ndarray):
     return play_labelled(TrainConfig.from_dict(json.loads(cfg_json)), weights, seeds)
 
 
-def play_round(cfg: TrainConfig, weights: dict | None, seeds: np.ndarray, pool=None):
+def play_round(cfg: TrainConfig, weights: dict | None, seeds: np.ndarray, pool=None, played=None):
     """`play_labelled` over `seeds` in chunks of CHUNK, in `pool` (None: this process); the chunks'
-    results joined in seed order, so the round is the same whatever the number of workers."""
+    results joined in seed order, so the round is the same whatever the number of workers.
+    `played(n)` is called as each chunk's n episodes come back (a progress bar)."""
     chunks = [seeds[i : i + CHUNK] for i in range(0, len(seeds), CHUNK)]
     if pool is None:
-        parts = [play_labelled(cfg, weights, chunk) for chunk in chunks]
+        results = (play_labelled(cfg, weights, chunk) for chunk in chunks)
     else:
         payload = cfg.to_json()
-        parts = list(pool.map(_play_chunk, [payload] * len(chunks), [weights] * len(chunks), chunks))
+        results = pool.map(_play_chunk, [payload] * len(chunks), [weights] * len(chunks), chunks)
+    parts = []
+    for part in results:  # in chunk order
+        parts.append(part)
+        if played is not None:
+            played(len(part[2]))
     return tuple(np.concatenate([part[i] for part in parts]) for i in range(4))
 
 
@@ -202,7 +208,7 @@ def train_dagger(cfg: TrainConfig, out: str | Path, resume: bool = False, progre
         for r in range(cfg.rounds):
             # --- play: the expert drives round 0, the actor every later round; the expert labels
             weights = None if r == 0 else {k: v.detach().clone() for k, v in net.state_dict().items()}
-            obs, acts, outcomes, steps = play_round(cfg, weights, round_seeds(cfg, r), pool)
+            obs, acts, outcomes, steps = play_round(cfg, weights, round_seeds(cfg, r), pool, bar.update)
             for outcome, n in zip(outcomes, steps, strict=True):
                 log.add(episode=episode, round=r, driver="expert" if r == 0 else "actor", steps=int(n),
                         **outcome_columns(int(outcome)))  # fmt: skip
@@ -235,8 +241,7 @@ def train_dagger(cfg: TrainConfig, out: str | Path, resume: bool = False, progre
             if cfg.select_every and ((r + 1) % cfg.select_every == 0 or last):
                 selection.evaluate(net, cfg, episode, int(row["labels"]))  # every step played is labelled
                 F.log_selection(logger, selection.rows[-1])
-            bar.update(len(outcomes))
-            bar.set_postfix(round=r, success=f"{row['success']:.2f}", labels=row["labels"], refresh=False)
+            bar.set_postfix(round=r, success=f"{row['success']:.2f}", labels=row["labels"])
     finally:
         bar.close()
         if pool is not None:

@@ -106,3 +106,22 @@ def test_refusals_in_one_line(room, tmp_path):
     with pytest.raises(ValueError, match="enter") as err:  # hindsight refuses the "enter" reading before any play
         train(tiny(room, collision="enter"), tmp_path / "y", progress=False)
     assert "\n" not in str(err.value) and not (tmp_path / "y" / "log.csv").exists()
+
+
+def test_the_imitate_planner_plays_a_runs_last_rounds_as_one_policy(room, run):
+    out, _ = run
+    planner = make_planner("imitate", checkpoint=str(out), members=2)
+    assert planner.checkpoint == f"{out / 'model-r1.pt'},{out / 'model-r2.pt'}"
+    assert (planner.shield, planner.shield_depth, planner.shield_max_speed) == (True, 2, 0)
+    alone = make_planner("imitate", checkpoint=str(out), members=1)  # the last round: model.pt's weights
+    final = make_planner("ppo", checkpoint=str(out / "model.pt"), shield_depth=2)
+    scenario = F.make_scenario(tiny(room), room)
+    obs = scenario.initial_state(list(range(64)))
+    from marl_nav import core
+
+    window = core.observe(scenario.params(), obs, obstacles=False)[0]
+    assert np.array_equal(alone.act_batch(window), final.act_batch(window))
+    for bad, words in [({"members": 4}, "3 round snapshots"), ({"members": 0}, "members must be an integer >= 1")]:
+        with pytest.raises(ValueError, match=words) as err:
+            make_planner("imitate", checkpoint=str(out), **bad)
+        assert "\n" not in str(err.value)
