@@ -64,7 +64,12 @@ def make_expert(cfg: TrainConfig):
     """The planner the actor imitates: `cfg.expert` built with `cfg.expert_args` (registry)."""
     from marl_nav.policies.registry import make_planner
 
-    return make_planner(cfg.expert, **cfg.expert_args)
+    try:
+        return make_planner(cfg.expert, **cfg.expert_args)
+    except ValueError as err:  # an unknown name or keyword: say which config fields hold them
+        raise ValueError(
+            f"config fields 'expert' / 'expert_args' ({cfg.expert!r}, {cfg.expert_args!r}): {err}"
+        ) from None
 
 
 def make_actor(cfg: TrainConfig, scenario) -> PolicyNet:
@@ -166,7 +171,7 @@ def fit(net: PolicyNet, optimizer, obs: torch.Tensor, labels: torch.Tensor, cfg:
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
-            total_loss += float(loss) * len(index)
+            total_loss += loss.item() * len(index)
             correct += int((logits.argmax(-1) == labels[index]).sum())
     net.eval()
     return {"loss": total_loss / len(labels), "accuracy": correct / len(labels)}

@@ -100,7 +100,7 @@ def test_refusals_in_one_line(room, tmp_path):
         with pytest.raises(ValueError, match=words) as err:
             tiny(room, **changes)
         assert "\n" not in str(err.value)
-    with pytest.raises(ValueError, match="unknown planner 'nope'") as err:
+    with pytest.raises(ValueError, match="config fields 'expert' / 'expert_args' .* unknown planner 'nope'") as err:
         train(tiny(room, expert="nope"), tmp_path / "x", progress=False)
     assert "\n" not in str(err.value)
     with pytest.raises(ValueError, match="enter") as err:  # hindsight refuses the "enter" reading before any play
@@ -125,3 +125,24 @@ def test_the_imitate_planner_plays_a_runs_last_rounds_as_one_policy(room, run):
         with pytest.raises(ValueError, match=words) as err:
             make_planner("imitate", checkpoint=str(out), **bad)
         assert "\n" not in str(err.value)
+
+
+def test_the_shipped_imitate_planner_reads_its_layout_and_beats_astar_at_4x():
+    from marl_nav.scenario import load_scenario
+
+    planner = make_planner("imitate")
+    assert [p.split("/")[-2:] for p in planner.checkpoint.split(",")] == [
+        ["imitate", "model-r5.pt"], ["imitate", "model-r6.pt"], ["imitate", "model-r7.pt"]
+    ]  # fmt: skip
+    assert (planner.shield, planner.shield_depth) == (True, 2)
+    assert planner.scenario_overrides == {
+        "observation": "local", "actions": 5, "sensing_radius": 5, "observe_speed": True, "observe_goal_field": True,
+        "observe_forecast": True,
+    }  # fmt: skip
+    seeds = eval_seeds(60)  # the harness's first test seeds of B at 4x (1000 seeds: 69.3 % against astar's 43.7)
+    success = {}
+    for name in ("imitate", "astar"):
+        player = planner if name == "imitate" else make_planner(name)
+        scenario = load_scenario("B", speed=4, **getattr(player, "scenario_overrides", {}))
+        success[name] = np.mean(run_episodes(scenario, player, seeds).outcome == Outcome.SUCCESS)
+    assert success["imitate"] > success["astar"] + 0.1, success
