@@ -55,6 +55,17 @@ def seed_everything(seed: int, threads: int) -> None:
     torch.set_num_threads(threads)
 
 
+def start_run(cfg, out, resume: bool, what: str) -> Path:
+    """The run directory of a loop that does not resume (PPO, DAgger), created, with every generator
+    seeded (`seed_everything`); `resume` is refused in one line naming the run."""
+    if resume:
+        raise ValueError(f"{out}: a {what} run does not resume; train it again (a full run takes minutes)")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    seed_everything(cfg.seed, cfg.threads)
+    return out
+
+
 def robot_transitions(data):
     """The robot's part of collected data [*B, T], its agent dim (of size 1) dropped:
     ("robot", "observation") [*B, T, 8], ("robot", "action") [*B, T], ("next", "robot", "done") [*B, T, 1]...

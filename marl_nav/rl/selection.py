@@ -142,3 +142,13 @@ def evaluate_greedy(q_net: torch.nn.Module, cfg: TrainConfig, planner=None) -> d
 
     seeds = eval_seeds(cfg.eval_episodes)
     return {name: greedy_summary(q_net, make_scenario(cfg, name), seeds, planner) for name in cfg.eval_scenarios}
+
+
+def end_evaluations(net: torch.nn.Module, cfg: TrainConfig, out: Path, selection: Selection, planner, load):
+    """The end-of-run greedy evaluations on the test maps (`evaluate_greedy`): of the final network,
+    and of the selected snapshot (`best_model.pt`, read with `load`); each {} when skipped."""
+    if not cfg.eval_episodes:
+        return {}, {}
+    final = evaluate_greedy(net, cfg, planner)
+    best = evaluate_greedy(load(Path(out) / BEST_MODEL), cfg, planner) if selection.best_payload is not None else {}
+    return final, best

@@ -46,12 +46,12 @@ from tqdm import tqdm
 
 from marl_nav import core
 from marl_nav.files import atomic_write_bytes
-from marl_nav.models import BEST_MODEL, MODEL, atomic_torch_save
+from marl_nav.models import MODEL, atomic_torch_save
 from marl_nav.policies.ppo import PolicyNet, PPOPlanner, load_actor, observation_layout, ppo_payload
 from marl_nav.rl import factories as F
 from marl_nav.rl.config import TrainConfig
 from marl_nav.rl.runlog import EpisodeLog, outcome_columns, write_summary
-from marl_nav.rl.selection import Selection, evaluate_greedy
+from marl_nav.rl.selection import Selection, end_evaluations
 
 TRAIN_SEED_BASE = 10_000_000  # above every frozen seed range (test, validation, unseen: below 3_001_000)
 SEED_STRIDE = 10_000_000  # seeds of one training seed: rounds x round_episodes must stay below this
@@ -179,11 +179,7 @@ def fit(net: PolicyNet, optimizer, obs: torch.Tensor, labels: torch.Tensor, cfg:
 
 def train_dagger(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True) -> dict:
     """Train the robot's actor by DAgger per `cfg` into `out`; returns the summary also in summary.json."""
-    if resume:
-        raise ValueError(f"{out}: a DAgger run does not resume; train it again")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    F.seed_everything(cfg.seed, cfg.threads)
+    out = F.start_run(cfg, out, resume, "DAgger")
 
     # --- the parts -------------------------------------------------------------------------
     scenario = F.make_scenario(cfg)
@@ -256,20 +252,8 @@ def train_dagger(cfg: TrainConfig, out: str | Path, resume: bool = False, progre
     atomic_torch_save(ppo_payload(net), out / MODEL)
 
     # --- the end: a short greedy evaluation on the test maps, played as the actor drives ----
-    play = lambda n: driver(n, cfg)  # noqa: E731
-    evaluation = evaluate_greedy(net, cfg, play) if cfg.eval_episodes else {}
-    best_evaluation = {}
-    if cfg.eval_episodes and selection.best_payload is not None:
-        best_evaluation = evaluate_greedy(load_actor(out / BEST_MODEL), cfg, play)
+    evaluation, best_evaluation = end_evaluations(net, cfg, out, selection, lambda n: driver(n, cfg), load_actor)
     n_labels = sum(len(x) for x in labels)
     counts = {"episodes": episode, "env_steps": n_labels, "rounds": cfg.rounds, "labels": n_labels}
-    return write_summary(
-        out,
-        counts,
-        wall,
-        cpu,
-        log.rows,
-        evaluation=evaluation,
-        selection=selection.summary(),
-        evaluation_best=best_evaluation,
-    )
+    results = {"evaluation": evaluation, "selection": selection.summary(), "evaluation_best": best_evaluation}
+    return write_summary(out, counts, wall, cpu, log.rows, **results)

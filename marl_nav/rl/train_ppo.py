@@ -33,12 +33,12 @@ from tensordict.nn import TensorDictSequential
 from tqdm import tqdm
 
 from marl_nav.files import atomic_write_bytes
-from marl_nav.models import BEST_MODEL, MODEL, atomic_torch_save
+from marl_nav.models import MODEL, atomic_torch_save
 from marl_nav.policies.ppo import PPOPlanner, load_actor, ppo_payload
 from marl_nav.rl import factories as F
 from marl_nav.rl.config import TrainConfig
 from marl_nav.rl.runlog import EpisodeLog, RunningEpisodes, outcome_columns, write_summary
-from marl_nav.rl.selection import Selection, evaluate_greedy
+from marl_nav.rl.selection import Selection, end_evaluations
 
 LOG_COLUMNS = ["episode", "return", "steps", "success", "collision", "timeout", "env_steps"]
 LOGGED_TERMS = F.PPO_LOGGED_TERMS
@@ -47,11 +47,7 @@ BATCH_COLUMNS = ["batch", "env_steps", "episodes", "success", "reward", *LOGGED_
 
 def train_ppo(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True) -> dict:
     """Train the robot with PPO per `cfg` into `out`; returns the summary also written to summary.json."""
-    if resume:
-        raise ValueError(f"{out}: a PPO run does not resume; train it again (a full run takes minutes)")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    F.seed_everything(cfg.seed, cfg.threads)
+    out = F.start_run(cfg, out, resume, "PPO")
 
     # --- the parts -------------------------------------------------------------------------
     scenario = F.make_scenario(cfg)
@@ -153,10 +149,7 @@ def train_ppo(cfg: TrainConfig, out: str | Path, resume: bool = False, progress:
     if cfg.figures:
         plots.training_figures(log.rows, out)
     net.eval()
-    evaluation = evaluate_greedy(net, cfg, PPOPlanner.from_network) if cfg.eval_episodes else {}
-    best_evaluation = {}
-    if cfg.eval_episodes and selection.best_payload is not None:
-        best_evaluation = evaluate_greedy(load_actor(out / BEST_MODEL), cfg, PPOPlanner.from_network)
+    evaluation, best_evaluation = end_evaluations(net, cfg, out, selection, PPOPlanner.from_network, load_actor)
     counts = {
         "episodes": counters["episode"],
         "env_steps": counters["env_steps"],

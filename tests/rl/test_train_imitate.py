@@ -140,9 +140,11 @@ def test_the_shipped_imitate_planner_reads_its_layout_and_beats_astar_at_4x():
         "observe_forecast": True,
     }  # fmt: skip
     seeds = eval_seeds(60)  # the harness's first test seeds of B at 4x (1000 seeds: 69.3 % against astar's 43.7)
-    success = {}
-    for name in ("imitate", "astar"):
-        player = planner if name == "imitate" else make_planner(name)
-        scenario = load_scenario("B", speed=4, **getattr(player, "scenario_overrides", {}))
-        success[name] = np.mean(run_episodes(scenario, player, seeds).outcome == Outcome.SUCCESS)
+    players = {"imitate": planner, "astar": make_planner("astar")}
+    scenarios = {
+        name: load_scenario("B", speed=4, **getattr(p, "scenario_overrides", {})) for name, p in players.items()
+    }
+    success = {
+        name: np.mean(run_episodes(scenarios[name], p, seeds).outcome == Outcome.SUCCESS) for name, p in players.items()
+    }
     assert success["imitate"] > success["astar"] + 0.1, success
