@@ -208,7 +208,7 @@ class TrainConfig(JsonConfig):
     eval_scenarios: tuple[str, ...] = _param(("A", "B", "C", "D"), "test maps of the final greedy evaluation")
     select_every: int = _param(
         100,
-        "every this many episodes (PPO: collector batches) and at the last, play the greedy network on held-out"
+        "every this many episodes (PPO: collector batches; DAgger: rounds) and at the last, play the greedy network on held-out"
         " training episodes; the best snapshot is kept as best_model.pt (0: off; training itself is unchanged)",
     )
     select_episodes: int = _param(200, "validation episodes per selection evaluation (seeds 2,000,000 + i)")
