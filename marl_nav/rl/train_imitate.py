@@ -201,7 +201,8 @@ def train_dagger(cfg: TrainConfig, out: str | Path, resume: bool = False, progre
 
         pool = make_pool(cfg.processes)
 
-    observations, labels = [], []
+    # every label so far, one tensor each (a round's new labels are appended, nothing is kept twice)
+    observations, labels = torch.zeros((0, net.obs_dim)), torch.zeros(0, dtype=torch.int64)
     episode = 0
     start, cpu_start = time.perf_counter(), time.process_time()
     bar = tqdm(total=cfg.rounds * cfg.round_episodes, disable=not progress, unit="ep", dynamic_ncols=True)
@@ -214,17 +215,17 @@ def train_dagger(cfg: TrainConfig, out: str | Path, resume: bool = False, progre
                 log.add(episode=episode, round=r, driver="expert" if r == 0 else "actor", steps=int(n),
                         **outcome_columns(int(outcome)))  # fmt: skip
                 episode += 1
-            observations.append(torch.from_numpy(obs))
-            labels.append(torch.from_numpy(acts))
+            observations = torch.cat([observations, torch.from_numpy(obs)])
+            labels = torch.cat([labels, torch.from_numpy(acts)])
 
             # --- fit: every label so far, cross-entropy, Adam
-            fitted = fit(net, optimizer, torch.cat(observations), torch.cat(labels), cfg, generator)
+            fitted = fit(net, optimizer, observations, labels, cfg, generator)
             atomic_torch_save(ppo_payload(net), out / f"model-r{r}.pt")
             success = outcomes == core.Outcome.SUCCESS
             row = dict(
                 round=r,
                 episodes=len(outcomes),
-                labels=sum(len(x) for x in labels),
+                labels=len(labels),
                 new_labels=len(acts),
                 success=round(float(success.mean()), 4),
                 mean_steps=round(float(steps[success].mean()), 3) if success.any() else "",
@@ -253,7 +254,6 @@ def train_dagger(cfg: TrainConfig, out: str | Path, resume: bool = False, progre
 
     # --- the end: a short greedy evaluation on the test maps, played as the actor drives ----
     evaluation, best_evaluation = end_evaluations(net, cfg, out, selection, lambda n: driver(n, cfg), load_actor)
-    n_labels = sum(len(x) for x in labels)
-    counts = {"episodes": episode, "env_steps": n_labels, "rounds": cfg.rounds, "labels": n_labels}
+    counts = {"episodes": episode, "env_steps": len(labels), "rounds": cfg.rounds, "labels": len(labels)}
     results = {"evaluation": evaluation, "selection": selection.summary(), "evaluation_best": best_evaluation}
     return write_summary(out, counts, wall, cpu, log.rows, **results)
