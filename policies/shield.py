@@ -45,6 +45,7 @@ actions = shielded_argmax(logits, risk)  # (B,) the best action of the lowest ri
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from marl_nav.core.constants import MAX_SPEED
@@ -66,59 +67,72 @@ def check_options(owner: str, shield, depth, depth_needs_shield: bool = False) -
         raise ValueError(f"{owner}: shield_depth must be one of {DEPTHS}{rule}, got {depth!r}")
 
 
-def reach_steps(window: torch.Tensor, k_max: int) -> torch.Tensor:
+def reach_steps(window, k_max: int) -> torch.Tensor:
     """(B, S, S) int64: in how many moves (0..k_max) some walker seen in the window can stand on each
     cell, moving through the window's free cells (4-neighbour moves, other walkers ignored);
     k_max + 1 where none can."""
+    return torch.from_numpy(_reach_steps(np.asarray(window), k_max))
+
+
+def _reach_steps(window: np.ndarray, k_max: int) -> np.ndarray:
+    """`reach_steps` on a NumPy window (B, C, S, S)."""
     free = window[:, STATIC] < 0.5
     reached = window[:, WALKERS] > 0.5
-    steps = torch.where(reached, 0, k_max + 1)
+    steps = np.where(reached, 0, k_max + 1)
     for step in range(1, k_max + 1):
-        grown = reached.clone()
+        grown = reached.copy()
         grown[:, 1:] |= reached[:, :-1]
         grown[:, :-1] |= reached[:, 1:]
         grown[:, :, 1:] |= reached[:, :, :-1]
         grown[:, :, :-1] |= reached[:, :, 1:]
         grown &= free
-        steps = torch.where(grown & ~reached, step, steps)
+        new = grown & ~reached
+        if not new.any():  # nothing new can be reached: the later steps change nothing
+            break
+        steps[new] = step
         reached = grown
     return steps
 
 
-def risk_levels(window: torch.Tensor, k, deltas, depth: int = 1) -> torch.Tensor:
+def _cells(side: int, deltas) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The window's flat index of each action's target (n,) and of each next target (n, n), and the
+    Manhattan distance from each target to every window cell (n, S * S)."""
+    r = side // 2
+    d = np.asarray(deltas, dtype=np.int64).reshape(-1, 2)
+    tx, ty = r + d[:, 0], r + d[:, 1]
+    grid = np.arange(side)
+    dist = np.abs(grid[None, :, None] - tx[:, None, None]) + np.abs(grid[None, None, :] - ty[:, None, None])
+    cx, cy = tx[:, None] + d[None, :, 0], ty[:, None] + d[None, :, 1]
+    return tx * side + ty, np.clip(cx * side + cy, 0, side * side - 1), dist.reshape(len(d), -1)
+
+
+def risk_levels(window, k, deltas, depth: int = 1) -> torch.Tensor:
     """(B, n) int64 risks (table above) of the n actions `deltas` (n, 2) for windows (B, C, S, S) at
-    speeds k (B,) or one int; `depth=2` adds the escape (module docstring)."""
-    window = torch.as_tensor(window)
+    speeds k (B,) or one int; `depth=2` adds the escape (module docstring). Computed in NumPy, every
+    action at once (the targets' cells gathered from the flat window), and returned as a tensor."""
+    window = np.asarray(window.detach() if isinstance(window, torch.Tensor) else window)
     b, side = window.shape[0], window.shape[-1]
     r = side // 2
     if depth not in DEPTHS:
         raise ValueError(f"shield: depth must be one of {DEPTHS}, got {depth!r}")
     if depth == 2 and r < 2:
         raise ValueError(f"shield: depth 2 looks two cells ahead and needs a window radius >= 2, got {r}")
-    k = torch.as_tensor(k, dtype=torch.int64).expand(b)
-    steps = reach_steps(window, depth * int(k.max()) if b else 0)
-    walkers = window[:, WALKERS] > 0.5
-    grid = torch.arange(side)
-    risk = torch.zeros((b, len(deltas)), dtype=torch.int64)
-    for a, (dx, dy) in enumerate(torch.as_tensor(deltas, dtype=torch.int64).tolist()):
-        tx, ty = r + dx, r + dy
-        dist = (grid - tx).abs()[:, None] + (grid - ty).abs()[None, :]  # (S, S) moves from the target
-        near = (walkers & (dist[None] <= k[:, None, None])).sum(dim=(1, 2))  # walkers within k moves
-        reach = steps[:, tx, ty]
-        level = torch.where(reach <= k, near.clamp(min=1), 0)
-        level = torch.where(reach == 0, OCCUPIED, level)
-        risk[:, a] = torch.where(window[:, STATIC, tx, ty] > 0.5, BLOCKED, level)
-    if depth == 1:
-        return risk
-    moves = torch.as_tensor(deltas, dtype=torch.int64).tolist()
-    escape = torch.full_like(risk, BLOCKED)
-    for a, (dx, dy) in enumerate(moves):
-        for ex, ey in moves:
-            cx, cy = r + dx + ex, r + dy + ey
-            level = torch.where(steps[:, cx, cy] <= 2 * k, 1, 0)
-            level = torch.where(window[:, STATIC, cx, cy] > 0.5, BLOCKED, level)
-            escape[:, a] = torch.minimum(escape[:, a], level)
-    return risk * ESCAPE + escape
+    k = np.broadcast_to(np.asarray(k, dtype=np.int64), (b,))
+    steps = _reach_steps(window, depth * int(k.max()) if b else 0).reshape(b, -1)
+    walkers = (window[:, WALKERS] > 0.5).reshape(b, 1, -1)
+    static = (window[:, STATIC] > 0.5).reshape(b, -1)
+    target, after, dist = _cells(side, deltas)
+    near = (walkers & (dist[None] <= k[:, None, None])).sum(-1)  # (B, n) walkers within k moves of each target
+    reach = steps[:, target]
+    level = np.where(reach <= k[:, None], np.maximum(near, 1), 0)
+    level = np.where(reach == 0, OCCUPIED, level)
+    risk = np.where(static[:, target], BLOCKED, level).astype(np.int64)
+    if depth == 2:
+        n = len(target)
+        level = (steps[:, after.reshape(-1)] <= 2 * k[:, None]).astype(np.int64)
+        level = np.where(static[:, after.reshape(-1)], BLOCKED, level).reshape(b, n, n)
+        risk = risk * ESCAPE + level.min(-1)
+    return torch.from_numpy(risk)
 
 
 def features_risk(

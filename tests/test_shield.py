@@ -215,3 +215,56 @@ def test_planner_refuses_a_non_bool_shield():
         PPOPlanner(shield="yes")
     with pytest.raises(ValueError, match=r"ppo planner: shield_depth must be one of \(1, 2\), got 3"):
         PPOPlanner(shield_depth=3)
+
+
+def reference_risk(w: np.ndarray, k: int, deltas, depth: int) -> list[int]:
+    """The module docstring's risk table for one window (C, S, S), cell by cell in plain Python:
+    a breadth-first search from the walkers through the free cells, then each action's target."""
+    side = w.shape[-1]
+    r = side // 2
+    free = w[0] < 0.5
+    walkers = [(i, j) for i in range(side) for j in range(side) if w[1, i, j] > 0.5]
+    moves = {cell: 0 for cell in walkers}
+    frontier = list(walkers)
+    while frontier:
+        grown = []
+        for i, j in frontier:
+            for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+                c = (i + di, j + dj)
+                if 0 <= c[0] < side and 0 <= c[1] < side and free[c] and c not in moves:
+                    moves[c] = moves[(i, j)] + 1
+                    grown.append(c)
+        frontier = grown
+    risks = []
+    for dx, dy in deltas:
+        t = (r + dx, r + dy)
+        if not free[t]:
+            risk = BLOCKED
+        elif moves.get(t) == 0:
+            risk = OCCUPIED
+        elif moves.get(t, k + 1) <= k:
+            risk = max(1, sum(abs(i - t[0]) + abs(j - t[1]) <= k for i, j in walkers))
+        else:
+            risk = 0
+        if depth == 2:
+            escape = BLOCKED
+            for ex, ey in deltas:
+                c = (t[0] + ex, t[1] + ey)
+                escape = min(escape, BLOCKED if not free[c] else int(moves.get(c, 2 * k + 1) <= 2 * k))
+            risk = risk * ESCAPE + escape
+        risks.append(risk)
+    return risks
+
+
+@pytest.mark.parametrize("n_actions", [4, 5, 8, 9])
+def test_risk_levels_equal_the_table_cell_by_cell_on_random_windows(n_actions):
+    rng = np.random.default_rng(n_actions)
+    deltas = core.action_deltas(n_actions)
+    for side in (5, 7, 11):
+        w = np.zeros((40, 3, side, side), dtype=np.float32)
+        w[:, 0] = rng.random((40, side, side)) < 0.25
+        w[:, 1] = (rng.random((40, side, side)) < 0.08) & (w[:, 0] < 0.5)
+        k = rng.integers(1, 7, size=40)
+        for depth in (1, 2):
+            got = risk_levels(torch.from_numpy(w), torch.from_numpy(k), deltas, depth).tolist()
+            assert got == [reference_risk(w[i], int(k[i]), deltas, depth) for i in range(40)]
