@@ -203,6 +203,11 @@ class TrainConfig(JsonConfig):
         2, "DAgger: the actor drives its rounds (and is validated) under the shield with this look-ahead (0: none)"
     )
     processes: int = _param(2, "DAgger: worker processes playing the rounds (the run does not depend on it)")
+    augment: bool = _param(
+        False,
+        "DAgger: every fit pass maps each label by one of the square grid's 8 rotations and reflections, drawn per"
+        " label (marl_nav.rl.symmetry)",
+    )
     checkpoint_every: int = _param(500, "write a checkpoint every this many episodes (and at the end)")
     eval_episodes: int = _param(100, "greedy evaluation episodes per test map at the end (0: skip)")
     eval_scenarios: tuple[str, ...] = _param(("A", "B", "C", "D"), "test maps of the final greedy evaluation")
@@ -301,6 +306,7 @@ class TrainConfig(JsonConfig):
             not self.blind_channels or (local_ppo and set(self.blind_channels) <= set(CHANNELS)),
             f"none, or with --algorithm ppo and --observation local some of {', '.join(CHANNELS)}",
         )
+        checks["augment"] = (not self.augment or self.algorithm == "dagger", "false, or true with --algorithm dagger")
         if self.algorithm == "ppo":  # PPO's own requirements: its loop, a budget, the local window for a CNN
             checks |= {
                 "loop": (self.loop == "collector", "collector (PPO runs on TorchRL's Collector)"),

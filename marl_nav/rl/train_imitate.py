@@ -11,7 +11,8 @@ and Bagnell 2011). Per round r of `rounds`:
    that action are the round's labels;
 2. the labels join every earlier round's, and the actor takes `epochs` passes of shuffled
    minibatches of `minibatch_size` over all of them: cross-entropy of its logits against the
-   expert's action, Adam (`lr`);
+   expert's action, Adam (`lr`); with `augment`, each label enters each pass mapped by one of the
+   square grid's 8 rotations and reflections, drawn per label (`marl_nav.rl.symmetry`);
 3. every finished episode is a row of log.csv (the round, who drove, outcome, steps) and each round
    a row of rounds.csv; every `select_every` rounds (and at the last) the actor is validated on
    held-out training episodes and the best snapshot kept as best_model.pt (`marl_nav.rl.selection`,
@@ -52,6 +53,7 @@ from marl_nav.rl import factories as F
 from marl_nav.rl.config import TrainConfig
 from marl_nav.rl.runlog import EpisodeLog, outcome_columns, write_summary
 from marl_nav.rl.selection import Selection, end_evaluations
+from marl_nav.rl.symmetry import Symmetries, draw
 
 TRAIN_SEED_BASE = 10_000_000  # above every frozen seed range (test, validation, unseen: below 3_001_000)
 SEED_STRIDE = 10_000_000  # seeds of one training seed: rounds x round_episodes must stay below this
@@ -157,8 +159,25 @@ def play_round(cfg: TrainConfig, weights: dict | None, seeds: np.ndarray, pool=N
     return tuple(np.concatenate([part[i] for part in parts]) for i in range(4))
 
 
-def fit(net: PolicyNet, optimizer, obs: torch.Tensor, labels: torch.Tensor, cfg: TrainConfig, generator) -> dict:
-    """`epochs` passes of shuffled minibatches: cross-entropy against the expert's actions, Adam.
+def symmetries(cfg: TrainConfig, scenario) -> Symmetries | None:
+    """With `cfg.augment`, the grid's symmetries on the actor's layout; a one-line error on a grid
+    that is not square (its rotations are not maps of the grid)."""
+    if not cfg.augment:
+        return None
+    params = scenario.params()
+    if params.width != params.height:
+        raise ValueError(
+            f"config field 'augment' = True needs a square grid; scenario {cfg.scenario!r} is"
+            f" {params.width} x {params.height}"
+        )
+    return Symmetries(observation_layout(params), params.width)
+
+
+def fit(
+    net: PolicyNet, optimizer, obs: torch.Tensor, labels: torch.Tensor, cfg: TrainConfig, generator, sym=None
+) -> dict:
+    """`epochs` passes of shuffled minibatches: cross-entropy against the expert's actions, Adam;
+    with `sym` (`--augment`) each label of a minibatch mapped by a symmetry drawn from `generator`.
     Returns the last pass's mean loss and accuracy."""
     net.train()
     for _ in range(cfg.epochs):
@@ -166,13 +185,16 @@ def fit(net: PolicyNet, optimizer, obs: torch.Tensor, labels: torch.Tensor, cfg:
         total_loss, correct = 0.0, 0
         for i in range(0, len(order), cfg.minibatch_size):
             index = order[i : i + cfg.minibatch_size]
-            logits = net.forward_flat(obs[index])
-            loss = torch.nn.functional.cross_entropy(logits, labels[index])
+            x, y = obs[index], labels[index]
+            if sym is not None:
+                x, y = sym.apply(x, y, draw(len(index), generator))
+            logits = net.forward_flat(x)
+            loss = torch.nn.functional.cross_entropy(logits, y)
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
             total_loss += loss.item() * len(index)
-            correct += int((logits.argmax(-1) == labels[index]).sum())
+            correct += int((logits.argmax(-1) == y).sum())
     net.eval()
     return {"loss": total_loss / len(labels), "accuracy": correct / len(labels)}
 
@@ -186,6 +208,7 @@ def train_dagger(cfg: TrainConfig, out: str | Path, resume: bool = False, progre
     expert = make_expert(cfg)
     expert.reset(scenario, scenario.initial_state([int(round_seeds(cfg, 0)[0])]), 0)  # refuses a scenario early
     net = make_actor(cfg, scenario).eval()
+    sym = symmetries(cfg, scenario)
     optimizer = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     generator = torch.Generator().manual_seed(cfg.seed)
     log = EpisodeLog(out / "log.csv", columns=LOG_COLUMNS)
@@ -219,7 +242,7 @@ def train_dagger(cfg: TrainConfig, out: str | Path, resume: bool = False, progre
             labels = torch.cat([labels, torch.from_numpy(acts)])
 
             # --- fit: every label so far, cross-entropy, Adam
-            fitted = fit(net, optimizer, observations, labels, cfg, generator)
+            fitted = fit(net, optimizer, observations, labels, cfg, generator, sym)
             atomic_torch_save(ppo_payload(net), out / f"model-r{r}.pt")
             success = outcomes == core.Outcome.SUCCESS
             row = dict(

@@ -100,6 +100,10 @@ def test_refusals_in_one_line(room, tmp_path):
         with pytest.raises(ValueError, match=words) as err:
             tiny(room, **changes)
         assert "\n" not in str(err.value)
+    with pytest.raises(
+        ValueError, match="'augment' = True is invalid; allowed: false, or true with --algorithm dagger"
+    ):
+        preset("ppo", augment=True)
     with pytest.raises(ValueError, match="config fields 'expert' / 'expert_args' .* unknown planner 'nope'") as err:
         train(tiny(room, expert="nope"), tmp_path / "x", progress=False)
     assert "\n" not in str(err.value)
@@ -148,3 +152,29 @@ def test_the_shipped_imitate_planner_reads_its_layout_and_beats_astar_at_4x():
         name: np.mean(run_episodes(scenarios[name], p, seeds).outcome == Outcome.SUCCESS) for name, p in players.items()
     }
     assert success["imitate"] > success["astar"] + 0.1, success
+
+
+def test_augmented_dagger_learns_and_maps_its_labels(room, tmp_path):
+    cfg = tiny(room, augment=True, rounds=2, select_every=0)
+    summary = train(cfg, tmp_path / "aug", progress=False)
+    assert summary["evaluation"][room]["success_rate"] > 0.75  # random: below 0.25 (the test above)
+    # the fit saw the mapped labels: one pass over a set of right-moves also teaches the other three
+    scenario = F.make_scenario(cfg, room)
+    net = T.make_actor(cfg, scenario)
+    sym = T.symmetries(cfg, scenario)
+    obs = torch.zeros((1, net.obs_dim))
+    got, labels = sym.apply(obs.repeat(8, 1), torch.zeros(8, dtype=torch.int64), torch.arange(8))
+    assert sorted(set(labels.tolist())) == [0, 1, 2, 3]  # right maps to right, left, up, down, never wait
+    assert T.symmetries(replace(cfg, augment=False), scenario) is None
+
+
+def test_augment_refuses_a_grid_that_is_not_square(room, tmp_path):
+    with open(room) as f:
+        rows = f.read().split("\n")
+    first = rows.index("....G")
+    narrow = "\n".join(rows[: first + 1] + rows[first + 2 :])  # one free map row fewer: 5 wide, 4 high
+    path = tmp_path / "narrow.toml"
+    path.write_text(narrow)
+    with pytest.raises(ValueError, match="'augment' = True needs a square grid; scenario .* is 5 x 4") as err:
+        train(tiny(str(path), augment=True), tmp_path / "n", progress=False)
+    assert "\n" not in str(err.value)
