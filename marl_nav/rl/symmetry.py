@@ -33,10 +33,12 @@ from __future__ import annotations
 import torch
 
 from marl_nav.core import action_deltas
-from marl_nav.core.constants import FORECAST_CELLS
+from marl_nav.core.constants import FORECAST_CELLS, MOVES
 
 N_SYMMETRIES = 8
-_DIRECTIONS = {"right": (1, 0), "left": (-1, 0), "up": (0, 1), "down": (0, -1), "here": (0, 0)}
+_DIRECTIONS = {
+    cell: MOVES["wait" if cell == "here" else cell] for cell in FORECAST_CELLS
+}  # the forecast cells' offsets
 
 
 def move(g: int, dx, dy):
