@@ -104,6 +104,7 @@ class Scores:
     steps: np.ndarray  # (A,) steps to the goal, summed over those futures
     survived: np.ndarray  # (A,) steps survived, summed over all futures (H when not dead)
     horizon: int  # H
+    futures: int  # M
 
 
 class HindsightPlanner(Planner):
@@ -170,7 +171,7 @@ class HindsightPlanner(Planner):
             wins, steps, survived = self._sweep_compiled(state, keys, horizon, starts)
         else:
             wins, steps, survived = self._sweep(state, keys, horizon, starts)
-        self.last_scores = Scores(wins, steps, survived, horizon)
+        self.last_scores = Scores(wins, steps, survived, horizon, m)
         return int(max(range(n_actions), key=lambda a: (wins[a], -steps[a], survived[a], -a)))
 
     def _sweep_compiled(self, state, keys: np.ndarray, horizon: int, starts: np.ndarray):

@@ -40,6 +40,7 @@ LOGGERS = ("csv", "tensorboard", "wandb", "none")
 ALGORITHMS = ("dqn", "ppo", "dagger")
 CHANNELS = LOCAL_CHANNELS  # the local window's channels (--blind-channels)
 NETWORKS = ("mlp", "cnn")
+LABELS = ("action", "scores")  # DAgger: what is learned from the expert (marl_nav.rl.train_imitate)
 
 
 def _param(default: Any, help: str) -> Any:
@@ -208,6 +209,15 @@ class TrainConfig(JsonConfig):
         "DAgger: every fit pass maps each label by one of the square grid's 8 rotations and reflections, drawn per"
         " label (marl_nav.rl.symmetry)",
     )
+    labels: str = _param(
+        "action",
+        "DAgger: what the actor learns from each expert call: 'action' (cross-entropy against its pick) or 'scores'"
+        " (against softmax(-cost / label_temperature) of its per-action tallies; hindsight only)",
+    )
+    label_temperature: float = _param(1.0, "DAgger with --labels scores: the soft targets' temperature, in steps")
+    label_failure_steps: int = _param(
+        200, "DAgger with --labels scores: what a sampled future an action does not win costs, in steps"
+    )
     checkpoint_every: int = _param(500, "write a checkpoint every this many episodes (and at the end)")
     eval_episodes: int = _param(100, "greedy evaluation episodes per test map at the end (0: skip)")
     eval_scenarios: tuple[str, ...] = _param(("A", "B", "C", "D"), "test maps of the final greedy evaluation")
@@ -307,6 +317,12 @@ class TrainConfig(JsonConfig):
             f"none, or with --algorithm ppo and --observation local some of {', '.join(CHANNELS)}",
         )
         checks["augment"] = (not self.augment or self.algorithm == "dagger", "false, or true with --algorithm dagger")
+        checks["labels"] = (
+            self.labels == "action" or (self.labels in LABELS and self.algorithm == "dagger"),
+            "action, or scores with --algorithm dagger",
+        )
+        checks["label_temperature"] = (self.label_temperature > 0, "> 0")
+        checks["label_failure_steps"] = (self.label_failure_steps >= 1, ">= 1")
         if self.algorithm == "ppo":  # PPO's own requirements: its loop, a budget, the local window for a CNN
             checks |= {
                 "loop": (self.loop == "collector", "collector (PPO runs on TorchRL's Collector)"),

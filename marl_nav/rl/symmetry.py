@@ -95,13 +95,16 @@ class Symmetries:
         self.feature_order = torch.tensor(order)  # (8, F): mapped[:, f] = features[:, order[g, f]]
 
     def apply(self, obs: torch.Tensor, labels: torch.Tensor, g: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(B, D) observations, (B,) actions and (B,) symmetries 0..7 -> the mapped observations and actions."""
+        """(B, D) observations, (B,) actions (or (B, A) per-action targets) and (B,) symmetries 0..7 ->
+        the mapped observations and actions (targets: the value of action a moves to its image)."""
         out = obs.clone()
         for s in range(N_SYMMETRIES):
             rows = (g == s).nonzero().squeeze(-1)
             if s == 0 or len(rows) == 0:
                 continue
             out[rows] = self._map(obs[rows], s)
+        if labels.ndim == 2:
+            return out, torch.empty_like(labels).scatter_(1, self.actions[g], labels)
         return out, self.actions[g, labels]
 
     def _map(self, obs: torch.Tensor, g: int) -> torch.Tensor:

@@ -11,7 +11,8 @@ and Bagnell 2011). Per round r of `rounds`:
    that action are the round's labels;
 2. the labels join every earlier round's, and the actor takes `epochs` passes of shuffled
    minibatches of `minibatch_size` over all of them: cross-entropy of its logits against the
-   expert's action, Adam (`lr`); with `augment`, each label enters each pass mapped by one of the
+   expert's action, Adam (`lr`); with `labels = "scores"` against a distribution over every action
+   instead (`soft_targets`: what the expert's sampled futures say each action costs); with `augment`, each label enters each pass mapped by one of the
    square grid's 8 rotations and reflections, drawn per label (`marl_nav.rl.symmetry`);
 3. every finished episode is a row of log.csv (the round, who drove, outcome, steps) and each round
    a row of rounds.csv; every `select_every` rounds (and at the last) the actor is validated on
@@ -80,6 +81,28 @@ def make_actor(cfg: TrainConfig, scenario) -> PolicyNet:
     return PolicyNet(observation_layout(params), params.actions, cfg.hidden, cfg.network, cfg.cnn_channels)
 
 
+def soft_targets(scores, cfg: TrainConfig) -> np.ndarray:
+    """(A,) float32: the `labels = "scores"` target of one expert call, from its per-action tallies
+    over M sampled futures (`policies.hindsight.Scores`). An action's cost is its mean over the
+    futures of the steps to the goal, or `label_failure_steps` in a future it does not win; the
+    target is softmax(-cost / `label_temperature`). The expert's own pick takes the most wins, then
+    the fewest steps: with the default 200 steps per lost future, one more win out of 64 weighs as
+    about 3 steps, so the two orders agree unless an action trades a rare loss for a shorter path."""
+    cost = (scores.steps + (scores.futures - scores.wins) * cfg.label_failure_steps) / scores.futures
+    logits = -(cost - cost.min()) / cfg.label_temperature
+    weights = np.exp(logits)
+    return (weights / weights.sum()).astype(np.float32)
+
+
+def refuse_unscored(cfg: TrainConfig, expert) -> None:
+    """`labels = "scores"` needs an expert that tallies every action each step (`last_scores`)."""
+    if cfg.labels == "scores" and not hasattr(expert, "last_scores"):
+        raise ValueError(
+            f"config field 'labels' = 'scores' needs an expert that scores every action (hindsight);"
+            f" expert {cfg.expert!r} does not"
+        )
+
+
 def driver(net: PolicyNet, cfg: TrainConfig) -> PPOPlanner:
     """The actor as it drives its rounds and is validated: greedy, under the shield with
     `drive_shield_depth`'s look-ahead (0: unshielded)."""
@@ -96,7 +119,8 @@ def round_seeds(cfg: TrainConfig, r: int) -> np.ndarray:
 def play_labelled(cfg: TrainConfig, weights: dict | None, seeds: np.ndarray):
     """Play one episode per seed of the training scenario; the expert drives when `weights` is None,
     else the actor with those weights. Returns the observations (N, D) float32 of every step, the
-    expert's action at each (N,) int64, and each episode's outcome and steps (n,) int64."""
+    expert's action at each (N,) int64 (with `labels = "scores"`: its `soft_targets`, (N, A)
+    float32), and each episode's outcome and steps (n,) int64."""
     from marl_nav.policies import obstacle_policy
     from marl_nav.threads import single_threaded_torch
 
@@ -118,7 +142,7 @@ def play_labelled(cfg: TrainConfig, weights: dict | None, seeds: np.ndarray):
                 submoves = drive(obstacle_obs, state)
                 label = int(expert.act(robot_obs[0], state))
                 observations.append(robot_obs[0].astype(np.float32))
-                labels.append(label)
+                labels.append(label if cfg.labels == "action" else soft_targets(expert.last_scores, cfg))
                 action[0] = label if actor is None else actor.act_batch(robot_obs[:1])[0]
                 result = core.step(params, state, action, submoves)
                 if result.outcome[0] != core.Outcome.RUNNING:
@@ -127,7 +151,7 @@ def play_labelled(cfg: TrainConfig, weights: dict | None, seeds: np.ndarray):
             steps.append(int(state.t[0]))
     return (
         np.stack(observations),
-        np.asarray(labels, dtype=np.int64),
+        np.asarray(labels, dtype=np.int64) if cfg.labels == "action" else np.stack(labels),
         np.asarray(outcomes, dtype=np.int64),
         np.asarray(steps, dtype=np.int64),
     )
@@ -176,9 +200,10 @@ def symmetries(cfg: TrainConfig, scenario) -> Symmetries | None:
 def fit(
     net: PolicyNet, optimizer, obs: torch.Tensor, labels: torch.Tensor, cfg: TrainConfig, generator, sym=None
 ) -> dict:
-    """`epochs` passes of shuffled minibatches: cross-entropy against the expert's actions, Adam;
-    with `sym` (`--augment`) each label of a minibatch mapped by a symmetry drawn from `generator`.
-    Returns the last pass's mean loss and accuracy."""
+    """`epochs` passes of shuffled minibatches: cross-entropy against the expert's actions ((N,)
+    int64) or soft targets ((N, A) float32), Adam; with `sym` (`--augment`) each label of a
+    minibatch mapped by a symmetry drawn from `generator`. Returns the last pass's mean loss and
+    accuracy (the actor's argmax against the action or the target's argmax)."""
     net.train()
     for _ in range(cfg.epochs):
         order = torch.randperm(len(labels), generator=generator)
@@ -194,7 +219,7 @@ def fit(
             loss.backward()
             optimizer.step()
             total_loss += loss.item() * len(index)
-            correct += int((logits.argmax(-1) == y).sum())
+            correct += int((logits.argmax(-1) == (y if y.ndim == 1 else y.argmax(-1))).sum())
     net.eval()
     return {"loss": total_loss / len(labels), "accuracy": correct / len(labels)}
 
@@ -207,6 +232,7 @@ def train_dagger(cfg: TrainConfig, out: str | Path, resume: bool = False, progre
     scenario = F.make_scenario(cfg)
     expert = make_expert(cfg)
     expert.reset(scenario, scenario.initial_state([int(round_seeds(cfg, 0)[0])]), 0)  # refuses a scenario early
+    refuse_unscored(cfg, expert)
     net = make_actor(cfg, scenario).eval()
     sym = symmetries(cfg, scenario)
     optimizer = torch.optim.Adam(net.parameters(), lr=cfg.lr)
@@ -225,7 +251,8 @@ def train_dagger(cfg: TrainConfig, out: str | Path, resume: bool = False, progre
         pool = make_pool(cfg.processes)
 
     # every label so far, one tensor each (a round's new labels are appended, nothing is kept twice)
-    observations, labels = torch.zeros((0, net.obs_dim)), torch.zeros(0, dtype=torch.int64)
+    observations = torch.zeros((0, net.obs_dim))
+    labels = torch.zeros(0, dtype=torch.int64) if cfg.labels == "action" else torch.zeros((0, net.out))
     episode = 0
     start, cpu_start = time.perf_counter(), time.process_time()
     bar = tqdm(total=cfg.rounds * cfg.round_episodes, disable=not progress, unit="ep", dynamic_ncols=True)

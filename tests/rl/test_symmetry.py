@@ -83,3 +83,18 @@ def test_per_label_symmetries_and_every_action_set():
         layout = dict(observation_layout(params), actions=n)
         perms = Symmetries(layout, params.width).actions
         assert all(sorted(row.tolist()) == list(range(n)) for row in perms)
+
+
+def test_per_action_targets_move_with_their_actions():
+    scenario, params, state = states()
+    sym = Symmetries(observation_layout(params), params.width)
+    obs = torch.from_numpy(core.observe(params, state)[0])
+    g = torch.arange(len(obs)) % N_SYMMETRIES
+    actions = torch.arange(len(obs)) % params.actions
+    targets = torch.rand((len(obs), params.actions), generator=torch.Generator().manual_seed(0))
+    mapped_obs, mapped_actions = sym.apply(obs, actions, g)
+    same_obs, mapped_targets = sym.apply(obs, targets, g)
+    assert torch.equal(same_obs, mapped_obs)
+    rows = torch.arange(len(obs))
+    assert torch.equal(mapped_targets[rows, mapped_actions], targets[rows, actions])  # a's value is now its image's
+    assert torch.equal(mapped_targets.sort(-1).values, targets.sort(-1).values)  # nothing else changed

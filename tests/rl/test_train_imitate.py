@@ -16,6 +16,7 @@ from marl_nav.rl import factories as F
 from marl_nav.rl import train_imitate as T
 from marl_nav.rl.config import preset
 from marl_nav.rl.train import train
+from policies.hindsight import Scores
 
 
 def tiny(room, **changes):
@@ -104,6 +105,13 @@ def test_refusals_in_one_line(room, tmp_path):
         ValueError, match="'augment' = True is invalid; allowed: false, or true with --algorithm dagger"
     ):
         preset("ppo", augment=True)
+    with pytest.raises(ValueError, match="'labels' = 'scores' is invalid; allowed: action, or scores with --algo"):
+        preset("ppo", labels="scores")
+    with pytest.raises(ValueError, match="'label_temperature' = 0 is invalid; allowed: > 0"):
+        tiny(room, labels="scores", label_temperature=0)
+    with pytest.raises(ValueError, match="'labels' = 'scores' needs an expert that scores every action") as err:
+        train(tiny(room, labels="scores", expert="astar", expert_args={}), tmp_path / "z", progress=False)
+    assert "\n" not in str(err.value) and not (tmp_path / "z" / "log.csv").exists()
     with pytest.raises(ValueError, match="config fields 'expert' / 'expert_args' .* unknown planner 'nope'") as err:
         train(tiny(room, expert="nope"), tmp_path / "x", progress=False)
     assert "\n" not in str(err.value)
@@ -178,3 +186,24 @@ def test_augment_refuses_a_grid_that_is_not_square(room, tmp_path):
     with pytest.raises(ValueError, match="'augment' = True needs a square grid; scenario .* is 5 x 4") as err:
         train(tiny(str(path), augment=True), tmp_path / "n", progress=False)
     assert "\n" not in str(err.value)
+
+
+def test_soft_targets_price_each_action_from_the_experts_tallies(room):
+    cfg = tiny(room, labels="scores", label_temperature=2.0, label_failure_steps=100)
+    # 4 futures; action 0 wins all in 10 steps each, 1 all in 12, 2 three in 10 (one loss), 3 none
+    scores = Scores(wins=np.array([4, 4, 3, 0]), steps=np.array([40, 48, 30, 0]), survived=np.zeros(4), horizon=20,
+                    futures=4)  # fmt: skip
+    cost = np.array([10.0, 12.0, (30 + 100) / 4, 100.0])
+    want = np.exp(-(cost - 10) / 2)
+    np.testing.assert_allclose(T.soft_targets(scores, cfg), want / want.sum(), rtol=1e-6)
+
+
+def test_dagger_on_scores_learns_and_labels_with_distributions(room, tmp_path):
+    cfg = tiny(room, labels="scores")
+    obs, labels, outcomes, steps = T.play_labelled(cfg, None, T.round_seeds(cfg, 0)[:5])
+    assert labels.shape == (len(obs), 5) and labels.dtype == np.float32
+    np.testing.assert_allclose(labels.sum(-1), 1, rtol=1e-5)
+    picks = T.play_labelled(tiny(room), None, T.round_seeds(cfg, 0)[:5])[1]  # the same expert, its picks
+    assert np.mean(labels.argmax(-1) == picks) > 0.9  # the two orders mostly agree (soft_targets)
+    summary = train(replace(cfg, select_every=0), tmp_path / "soft", progress=False)
+    assert summary["evaluation"][room]["success_rate"] > 0.75  # random: below 0.25 (the test above)
