@@ -187,6 +187,12 @@ class TrainConfig(JsonConfig):
     gae_lambda: float = _param(0.95, "PPO: GAE lambda")
     clip_epsilon: float = _param(0.2, "PPO: ratio clipping")
     entropy_coeff: float = _param(0.01, "PPO: entropy bonus weight")
+    init_actor: str = _param(
+        "",
+        "PPO: start the actor from this actor file (a PPO or DAgger run's model.pt or model-rR.pt) of the run's"
+        " observation layout, actions and network; '': a fresh actor",
+    )
+    critic_warmup: int = _param(0, "PPO: the first this many batches train the critic only (the actor is kept)")
     critic_coeff: float = _param(0.5, "PPO: critic loss weight")
     max_grad_norm: float = _param(0.5, "PPO: gradient norm clipping")
     lr_schedule: str = _param(
@@ -317,6 +323,11 @@ class TrainConfig(JsonConfig):
             f"none, or with --algorithm ppo and --observation local some of {', '.join(CHANNELS)}",
         )
         checks["augment"] = (not self.augment or self.algorithm == "dagger", "false, or true with --algorithm dagger")
+        checks["init_actor"] = (not self.init_actor or self.algorithm == "ppo", "'', or a file with --algorithm ppo")
+        checks["critic_warmup"] = (
+            self.critic_warmup == 0 or (self.critic_warmup >= 1 and self.algorithm == "ppo"),
+            "0, or an integer >= 1 with --algorithm ppo",
+        )
         checks["labels"] = (
             self.labels == "action" or (self.labels in LABELS and self.algorithm == "dagger"),
             "action, or scores with --algorithm dagger",

@@ -539,12 +539,12 @@ PPO_LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")  # what a PPO
 PPO_LOGGED_TERMS = (*PPO_LOSS_TERMS, "entropy", "kl_approx", "clip_fraction")
 
 
-def ppo_update(cfg, loss_fn, optimizer, data) -> tuple[dict[str, float], int]:
+def ppo_update(cfg, loss_fn, optimizer, data, critic_only: bool = False) -> tuple[dict[str, float], int]:
     """PPO on one collected batch [n_envs, T]: GAE advantages over each env's T steps (per agent,
     with the critic as it is before the batch), then `cfg.epochs` passes of shuffled minibatches of
-    `cfg.minibatch_size` env steps: the summed ClipPPOLoss terms, backward, gradient-norm clipping
-    at `cfg.max_grad_norm`, an Adam step. Returns the batch means of `PPO_LOGGED_TERMS` and the
-    number of gradient steps."""
+    `cfg.minibatch_size` env steps: the summed ClipPPOLoss terms (`critic_only`: the critic's term
+    alone, the actor gets no gradient), backward, gradient-norm clipping at `cfg.max_grad_norm`, an
+    Adam step. Returns the batch means of `PPO_LOGGED_TERMS` and the number of gradient steps."""
     with torch.no_grad():
         loss_fn.value_estimator(
             data, params=loss_fn.critic_network_params, target_params=loss_fn.target_critic_network_params
@@ -554,7 +554,7 @@ def ppo_update(cfg, loss_fn, optimizer, data) -> tuple[dict[str, float], int]:
     for _ in range(cfg.epochs):
         for index in torch.randperm(len(flat)).split(cfg.minibatch_size):
             terms = loss_fn(flat[index])
-            total = sum(terms[key] for key in PPO_LOSS_TERMS)
+            total = terms["loss_critic"] if critic_only else sum(terms[key] for key in PPO_LOSS_TERMS)
             optimizer.zero_grad(set_to_none=True)
             total.backward()
             torch.nn.utils.clip_grad_norm_(loss_fn.parameters(), cfg.max_grad_norm)

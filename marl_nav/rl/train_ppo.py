@@ -12,6 +12,10 @@ TorchRL's `Collector` over the batched `NavEnv`, finished envs reset automatical
    actor is validated on held-out training episodes and the best snapshot kept
    (`marl_nav.rl.selection`, as the DQN loops do).
 
+With `init_actor` the actor starts from a saved actor file of the same layout (a fine-tune, e.g. of
+the DAgger run's actor, docs/training.md) and the first `critic_warmup` batches train the critic
+alone, so that the first advantages the actor sees come from a critic fitted to it.
+
 The run stops after `max_env_steps` env steps (whole batches) or `episodes` episodes. The actor
 and critic are `marl_nav.policies.ppo.PolicyNet`s (an MLP over the flat observation or a CNN over
 the window); the `ppo` planner plays the saved actor greedily.
@@ -45,6 +49,20 @@ LOGGED_TERMS = F.PPO_LOGGED_TERMS
 BATCH_COLUMNS = ["batch", "env_steps", "episodes", "success", "reward", *LOGGED_TERMS]
 
 
+def start_actor(net, path: str) -> None:
+    """Load the weights of the actor file `path` into `net`; a one-line error naming the file and
+    config field 'init_actor' when its observation layout, actions or network differ from the run's."""
+    start = load_actor(path)
+    mine = (net.layout, net.out, net.network, net.hidden, net.cnn_channels)
+    theirs = (start.layout, start.out, start.network, start.hidden, start.cnn_channels)
+    for what, a, b in zip(
+        ("observation layout", "actions", "network", "hidden", "cnn_channels"), mine, theirs, strict=True
+    ):
+        if a != b:
+            raise ValueError(f"config field 'init_actor' = {path!r}: its {what} is {b!r}, the run's {a!r}")
+    net.load_state_dict(start.state_dict())
+
+
 def train_ppo(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True) -> dict:
     """Train the robot with PPO per `cfg` into `out`; returns the summary also written to summary.json."""
     out = F.start_run(cfg, out, resume, "PPO")
@@ -54,6 +72,8 @@ def train_ppo(cfg: TrainConfig, out: str | Path, resume: bool = False, progress:
     env = F.make_env(cfg, seed=cfg.seed, scenario=scenario)
     actor, critic = F.make_robot_actor_critic(cfg, env)
     net = actor.module[0].module  # the actor's PolicyNet: saved as model.pt
+    if cfg.init_actor:
+        start_actor(net, cfg.init_actor)
     obstacles = F.make_obstacle_module(scenario, cfg.obstacle_policy)
     policy = TensorDictSequential(actor, *([obstacles] if obstacles is not None else []))
     loss_fn = F.make_ppo_loss(cfg, actor, critic, group=F.ROBOT)
@@ -80,7 +100,7 @@ def train_ppo(cfg: TrainConfig, out: str | Path, resume: bool = False, progress:
         counters["env_steps"] += data.numel()
 
         # --- PPO: GAE advantages, then epochs of shuffled minibatches (ClipPPOLoss, Adam) -------
-        mean, steps = F.ppo_update(cfg, loss_fn, optimizer, data)
+        mean, steps = F.ppo_update(cfg, loss_fn, optimizer, data, critic_only=counters["batch"] < cfg.critic_warmup)
         counters["updates"] += steps
         lr = optimizer.param_groups[0]["lr"]  # this batch's rate
         if schedule is not None:

@@ -313,3 +313,35 @@ def test_shield_max_speed_shields_the_slow_walkers_only():
     ]:
         with pytest.raises(ValueError, match=message):
             make_planner("ppo-speed", **bad)
+
+
+def test_init_actor_starts_from_a_saved_actor_and_the_warmup_trains_the_critic_only(room, run, tmp_path):
+    out, _ = run
+    saved = torch.load(out / "model.pt", weights_only=False)["state_dict"]
+    cfg = replace(
+        tiny(room), init_actor=str(out / "model.pt"), max_env_steps=16 * 32 * 2, select_every=0, eval_episodes=0
+    )
+    train(replace(cfg, critic_warmup=2), tmp_path / "warm", progress=False)  # both batches: the critic only
+    kept = torch.load(tmp_path / "warm" / "model.pt", weights_only=False)["state_dict"]
+    assert all(torch.equal(saved[key], kept[key]) for key in saved)
+    train(replace(cfg, critic_warmup=1), tmp_path / "one", progress=False)  # the second batch moves the actor
+    moved = torch.load(tmp_path / "one" / "model.pt", weights_only=False)["state_dict"]
+    assert not all(torch.equal(saved[key], moved[key]) for key in saved)
+    # the first batch was played by the saved actor: the same episodes as a warm run's
+    first = (tmp_path / "warm" / "log.csv").read_text().splitlines()
+    assert first[1:4] == (tmp_path / "one" / "log.csv").read_text().splitlines()[1:4]
+
+
+def test_init_actor_refuses_another_network_and_other_algorithms(room, run, tmp_path):
+    out, _ = run
+    with pytest.raises(
+        ValueError, match=r"'init_actor' = .*model.pt': its hidden is \(32, 32\), the run's \(16,\)"
+    ) as err:
+        train(replace(tiny(room), init_actor=str(out / "model.pt"), hidden=(16,)), tmp_path / "x", progress=False)
+    assert "\n" not in str(err.value)
+    with pytest.raises(
+        ValueError, match="'init_actor' = 'a.pt' is invalid; allowed: '', or a file with --algorithm ppo"
+    ):
+        preset("robust", init_actor="a.pt")
+    with pytest.raises(ValueError, match="'critic_warmup' = 3 is invalid; allowed: 0, or an integer >= 1 with --alg"):
+        preset("imitate", critic_warmup=3)
