@@ -3,7 +3,14 @@
 import numpy as np
 from numba import njit
 
-from marl_nav.core.constants import FORECAST_FEATURES, LOCAL_CHANNELS, LOCAL_FEATURES, MAX_SPEED
+from marl_nav.core.constants import (
+    FORECAST_CELLS,
+    FORECAST_FEATURES,
+    LOCAL_CHANNELS,
+    LOCAL_FEATURES,
+    MAX_SPEED,
+    MOVES,
+)
 from marl_nav.core.dynamics import env_speed
 from marl_nav.core.lidar import beam_reading, mark
 from marl_nav.core.rng import LIDAR_SALT, MAP_SALT, noise_entry, sensor_draw
@@ -116,8 +123,9 @@ def _observe_kernel(
         mark(occupied, obstacles, b, False)
 
 
-_FORECAST_DX = np.array([1, -1, 0, 0, 0], dtype=np.int64)  # FORECAST_CELLS: right, left, up, down, here
-_FORECAST_DY = np.array([0, 0, 1, -1, 0], dtype=np.int64)
+# the offsets of FORECAST_CELLS (right, left, up, down: also a walker's four sub-moves; here = wait)
+_FORECAST_OFFSETS = np.array([MOVES["wait" if cell == "here" else cell] for cell in FORECAST_CELLS], dtype=np.int64)
+_FORECAST_DX, _FORECAST_DY = _FORECAST_OFFSETS[:, 0].copy(), _FORECAST_OFFSETS[:, 1].copy()
 
 
 @njit(cache=True)
