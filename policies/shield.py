@@ -45,6 +45,8 @@ actions = shielded_argmax(logits, risk)  # (B,) the best action of the lowest ri
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import torch
 
@@ -96,14 +98,24 @@ def _reach_steps(window: np.ndarray, k_max: int) -> np.ndarray:
 
 def _cells(side: int, deltas) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The window's flat index of each action's target (n,) and of each next target (n, n), and the
-    Manhattan distance from each target to every window cell (n, S * S)."""
+    Manhattan distance from each target to every window cell (n, S * S); built once per window side
+    and action set (read-only arrays)."""
+    d = np.asarray(deltas.detach() if isinstance(deltas, torch.Tensor) else deltas, dtype=np.int64)
+    return _cells_of(int(side), tuple(map(tuple, d.reshape(-1, 2).tolist())))
+
+
+@functools.lru_cache(maxsize=64)
+def _cells_of(side: int, deltas: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r = side // 2
     d = np.asarray(deltas, dtype=np.int64).reshape(-1, 2)
     tx, ty = r + d[:, 0], r + d[:, 1]
     grid = np.arange(side)
     dist = np.abs(grid[None, :, None] - tx[:, None, None]) + np.abs(grid[None, None, :] - ty[:, None, None])
     cx, cy = tx[:, None] + d[None, :, 0], ty[:, None] + d[None, :, 1]
-    return tx * side + ty, np.clip(cx * side + cy, 0, side * side - 1), dist.reshape(len(d), -1)
+    tables = tx * side + ty, np.clip(cx * side + cy, 0, side * side - 1), dist.reshape(len(d), -1)
+    for table in tables:
+        table.flags.writeable = False
+    return tables
 
 
 def risk_levels(window, k, deltas, depth: int = 1) -> torch.Tensor:
