@@ -215,6 +215,12 @@ class TrainConfig(JsonConfig):
         "DAgger: every fit pass maps each label by one of the square grid's 8 rotations and reflections, drawn per"
         " label (marl_nav.rl.symmetry)",
     )
+    mix_scenarios: tuple[str, ...] = _param(
+        (),
+        "DAgger: scenarios that a share mix_share of each round's episodes is played on (one drawn per episode"
+        " seed), the others on --scenario; a fixed map keeps its own layout, start and goal",
+    )
+    mix_share: float = _param(0.0, "DAgger: the share of each round's episodes played on --mix-scenarios (0..1)")
     labels: str = _param(
         "action",
         "DAgger: what the actor learns from each expert call: 'action' (cross-entropy against its pick) or 'scores'"
@@ -332,6 +338,12 @@ class TrainConfig(JsonConfig):
             self.labels == "action" or (self.labels in LABELS and self.algorithm == "dagger"),
             "action, or scores with --algorithm dagger",
         )
+        checks["mix_share"] = (
+            0 <= self.mix_share <= 1
+            and (self.mix_share == 0 or (bool(self.mix_scenarios) and self.algorithm == "dagger")),
+            "0..1; above 0 only with --mix-scenarios and --algorithm dagger",
+        )
+        checks["mix_scenarios"] = (not self.mix_scenarios or self.mix_share > 0, "(), or scenarios with mix_share > 0")
         checks["label_temperature"] = (self.label_temperature > 0, "> 0")
         checks["label_failure_steps"] = (self.label_failure_steps >= 1, ">= 1")
         if self.algorithm == "ppo":  # PPO's own requirements: its loop, a budget, the local window for a CNN

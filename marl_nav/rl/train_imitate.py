@@ -4,7 +4,8 @@ The robot's actor learns to act as a reference planner (the `expert`, by default
 the actor's own sensing radius) on the training task, by dataset aggregation (DAgger: Ross, Gordon
 and Bagnell 2011). Per round r of `rounds`:
 
-1. `round_episodes` episodes of the training scenario are played on the core, one at a time, in
+1. `round_episodes` episodes of the training scenario (a share `mix_share` of them on the
+   `mix_scenarios`, drawn per episode seed) are played on the core, one at a time, in
    `processes` worker processes: in round 0 the expert drives, in every later round the actor
    (greedy, under the shield with `drive_shield_depth`'s look-ahead, as the `ppo` planner plays it).
    In both, the expert is asked at every step what it would do there: the robot's observation and
@@ -59,6 +60,7 @@ from marl_nav.rl.symmetry import Symmetries, draw
 TRAIN_SEED_BASE = 10_000_000  # above every frozen seed range (test, validation, unseen: below 3_001_000)
 SEED_STRIDE = 10_000_000  # seeds of one training seed: rounds x round_episodes must stay below this
 CHUNK = 25  # episodes per worker task
+MIX_SALT = 0x4D4958  # the stream that picks an episode's scenario from its seed (`episode_scenarios`)
 LOG_COLUMNS = ["episode", "round", "driver", "steps", "success", "collision", "timeout"]
 ROUND_COLUMNS = ["round", "episodes", "labels", "new_labels", "success", "mean_steps", "loss", "accuracy", "wall"]
 
@@ -116,25 +118,56 @@ def round_seeds(cfg: TrainConfig, r: int) -> np.ndarray:
     return first + np.arange(cfg.round_episodes, dtype=np.int64)
 
 
+def episode_scenarios(cfg: TrainConfig, seeds: np.ndarray) -> np.ndarray:
+    """(n,) int64: the scenario each episode seed plays, 0 for the training scenario, 1 + j for
+    `mix_scenarios[j]`: with probability `mix_share` one of them, uniformly, from a salted stream
+    of the seed (so a round's scenarios do not depend on the worker count)."""
+    which = np.zeros(len(seeds), dtype=np.int64)
+    if cfg.mix_share > 0:
+        for i, seed in enumerate(seeds):
+            rng = np.random.default_rng([int(seed), MIX_SALT])
+            if rng.random() < cfg.mix_share:
+                which[i] = 1 + rng.integers(len(cfg.mix_scenarios))
+    return which
+
+
+def mix_scenarios(cfg: TrainConfig) -> list:
+    """The training scenario, then `mix_scenarios`, each with the run's overrides (`make_scenario`);
+    a one-line error for one of another grid size (the position features and `augment`'s
+    symmetries are the training grid's)."""
+    scenarios = [F.make_scenario(cfg)] + [F.make_scenario(cfg, name) for name in cfg.mix_scenarios]
+    first = scenarios[0].params()
+    for name, scenario in zip(cfg.mix_scenarios, scenarios[1:], strict=True):
+        params = scenario.params()
+        if (params.width, params.height) != (first.width, first.height):
+            raise ValueError(
+                f"config field 'mix_scenarios': {name!r} is {params.width} x {params.height}, the training"
+                f" scenario {cfg.scenario!r} {first.width} x {first.height}; allowed: maps of the training grid's size"
+            )
+    return scenarios
+
+
 def play_labelled(cfg: TrainConfig, weights: dict | None, seeds: np.ndarray):
-    """Play one episode per seed of the training scenario; the expert drives when `weights` is None,
+    """Play one episode per seed of the training scenario (or the one of `mix_scenarios` the seed
+    draws, `episode_scenarios`); the expert drives when `weights` is None,
     else the actor with those weights. Returns the observations (N, D) float32 of every step, the
     expert's action at each (N,) int64 (with `labels = "scores"`: its `soft_targets`, (N, A)
     float32), and each episode's outcome and steps (n,) int64."""
     from marl_nav.policies import obstacle_policy
     from marl_nav.threads import single_threaded_torch
 
-    scenario = F.make_scenario(cfg)
-    params, drive, expert = scenario.params(), obstacle_policy(scenario.obstacle_policy), make_expert(cfg)
+    scenarios, expert = mix_scenarios(cfg), make_expert(cfg)
+    worlds = [(scenario, scenario.params(), obstacle_policy(scenario.obstacle_policy)) for scenario in scenarios]
     actor = None
     if weights is not None:
-        net = make_actor(cfg, scenario)
+        net = make_actor(cfg, scenarios[0])
         net.load_state_dict(weights)
         actor = driver(net.eval(), cfg)
     observations, labels, outcomes, steps = [], [], [], []
     action = np.zeros(1, dtype=np.int64)
     with single_threaded_torch():
-        for seed in seeds:
+        for seed, which in zip(seeds, episode_scenarios(cfg, seeds), strict=True):
+            scenario, params, drive = worlds[which]
             state = scenario.initial_state([int(seed)])
             expert.reset(scenario, state, int(seed))
             while True:
@@ -231,7 +264,8 @@ def train_dagger(cfg: TrainConfig, out: str | Path, resume: bool = False, progre
     # --- the parts -------------------------------------------------------------------------
     scenario = F.make_scenario(cfg)
     expert = make_expert(cfg)
-    expert.reset(scenario, scenario.initial_state([int(round_seeds(cfg, 0)[0])]), 0)  # refuses a scenario early
+    for each in mix_scenarios(cfg):  # refuses a scenario early
+        expert.reset(each, each.initial_state([int(round_seeds(cfg, 0)[0])]), 0)
     refuse_unscored(cfg, expert)
     net = make_actor(cfg, scenario).eval()
     sym = symmetries(cfg, scenario)

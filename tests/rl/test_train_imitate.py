@@ -3,6 +3,7 @@ the worker count, the `ppo` planner playing its actor, and the refusals."""
 
 import csv
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,13 +11,13 @@ import torch
 
 from marl_nav.core import Outcome
 from marl_nav.evaluation import eval_seeds, run_episodes
+from marl_nav.policies.hindsight import Scores
 from marl_nav.policies.planner import RandomPlanner
 from marl_nav.policies.registry import make_planner
 from marl_nav.rl import factories as F
 from marl_nav.rl import train_imitate as T
 from marl_nav.rl.config import preset
 from marl_nav.rl.train import train
-from policies.hindsight import Scores
 
 
 def tiny(room, **changes):
@@ -207,3 +208,37 @@ def test_dagger_on_scores_learns_and_labels_with_distributions(room, tmp_path):
     assert np.mean(labels.argmax(-1) == picks) > 0.9  # the two orders mostly agree (soft_targets)
     summary = train(replace(cfg, select_every=0), tmp_path / "soft", progress=False)
     assert summary["evaluation"][room]["success_rate"] > 0.75  # random: below 0.25 (the test above)
+
+
+def test_mixed_rounds_play_the_drawn_scenario_of_each_seed(room, tmp_path):
+    other = tmp_path / "other.toml"
+    other.write_text(Path(room).read_text().replace("....G", "...G."))  # the goal one cell left: another map
+    cfg = tiny(room, mix_scenarios=(str(other),), mix_share=0.5)
+    seeds = T.round_seeds(cfg, 0)[:12]
+    which = T.episode_scenarios(cfg, seeds)
+    assert 0 < which.sum() < len(seeds) and which.tolist() == T.episode_scenarios(cfg, seeds).tolist()
+    assert not T.episode_scenarios(tiny(room), seeds).any()
+    _, _, outcomes, steps = T.play_labelled(cfg, None, seeds)
+    expert = T.make_expert(cfg)
+    for index, name in ((0, room), (1, str(other))):  # the expert's episodes replayed on each map alone
+        mine = seeds[which == index]
+        again = run_episodes(F.make_scenario(cfg, name), expert, mine)
+        assert again.steps.tolist() == steps[which == index].tolist()
+        assert again.outcome.tolist() == outcomes[which == index].tolist()
+    many = T.episode_scenarios(replace(cfg, mix_share=0.25), T.round_seeds(replace(cfg, round_episodes=4000), 0))
+    assert 0.22 < np.mean(many > 0) < 0.28
+
+
+def test_mix_refusals_in_one_line(room, tmp_path):
+    for changes, words in [
+        ({"mix_share": 0.5}, "'mix_share' = 0.5 is invalid; allowed: 0..1; above 0 only with --mix-scenarios"),
+        ({"mix_scenarios": ("A",)}, r"'mix_scenarios' = \('A',\) is invalid; allowed: \(\), or scenarios with"),
+    ]:
+        with pytest.raises(ValueError, match=words) as err:
+            tiny(room, **changes)
+        assert "\n" not in str(err.value)
+    with pytest.raises(
+        ValueError, match="'mix_scenarios': 'A' is 15 x 15, the training scenario .* 5 x 5; allowed"
+    ) as err:
+        train(tiny(room, mix_scenarios=("A",), mix_share=0.5), tmp_path / "m", progress=False)
+    assert "\n" not in str(err.value)
