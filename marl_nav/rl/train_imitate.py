@@ -13,8 +13,9 @@ and Bagnell 2011). Per round r of `rounds`:
 2. the labels join every earlier round's, and the actor takes `epochs` passes of shuffled
    minibatches of `minibatch_size` over all of them: cross-entropy of its logits against the
    expert's action, Adam (`lr`); with `labels = "scores"` against a distribution over every action
-   instead (`soft_targets`: what the expert's sampled futures say each action costs); with `augment`, each label enters each pass mapped by one of the
-   square grid's 8 rotations and reflections, drawn per label (`marl_nav.rl.symmetry`);
+   instead (`soft_targets`: what the expert's sampled futures say each action costs); with
+   `augment`, each label enters each pass mapped by one of the square grid's 8 rotations and
+   reflections, drawn per label (`marl_nav.rl.symmetry`);
 3. every finished episode is a row of log.csv (the round, who drove, outcome, steps) and each round
    a row of rounds.csv; every `select_every` rounds (and at the last) the actor is validated on
    held-out training episodes and the best snapshot kept as best_model.pt (`marl_nav.rl.selection`,
