@@ -108,4 +108,5 @@ LOCAL_FEATURES = ("goal_dx", "goal_dy", "x", "y", "speed")  # speed: with observ
 # with observe_forecast, after those: the walker forecast of the robot's next cells (right, left, up,
 # down, its own cell) over this step's k sub-moves (forecast1_*) and over two steps' 2k (forecast2_*)
 FORECAST_CELLS = ("right", "left", "up", "down", "here")
+FORECAST_OFFSETS = tuple(MOVES["wait" if cell == "here" else cell] for cell in FORECAST_CELLS)  # (dx, dy) each
 FORECAST_FEATURES = tuple(f"forecast{h}_{cell}" for h in (1, 2) for cell in FORECAST_CELLS)

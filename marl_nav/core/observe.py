@@ -3,14 +3,7 @@
 import numpy as np
 from numba import njit
 
-from marl_nav.core.constants import (
-    FORECAST_CELLS,
-    FORECAST_FEATURES,
-    LOCAL_CHANNELS,
-    LOCAL_FEATURES,
-    MAX_SPEED,
-    MOVES,
-)
+from marl_nav.core.constants import FORECAST_FEATURES, FORECAST_OFFSETS, LOCAL_CHANNELS, LOCAL_FEATURES, MAX_SPEED
 from marl_nav.core.dynamics import env_speed
 from marl_nav.core.lidar import beam_reading, mark
 from marl_nav.core.rng import LIDAR_SALT, MAP_SALT, noise_entry, sensor_draw
@@ -123,9 +116,9 @@ def _observe_kernel(
         mark(occupied, obstacles, b, False)
 
 
-# the offsets of FORECAST_CELLS (right, left, up, down: also a walker's four sub-moves; here = wait)
-_FORECAST_OFFSETS = np.array([MOVES["wait" if cell == "here" else cell] for cell in FORECAST_CELLS], dtype=np.int64)
-_FORECAST_DX, _FORECAST_DY = _FORECAST_OFFSETS[:, 0].copy(), _FORECAST_OFFSETS[:, 1].copy()
+# FORECAST_OFFSETS as two arrays (right, left, up, down: also a walker's four sub-moves; here)
+_FORECAST_DX = np.array([dx for dx, _ in FORECAST_OFFSETS], dtype=np.int64)
+_FORECAST_DY = np.array([dy for _, dy in FORECAST_OFFSETS], dtype=np.int64)
 
 
 @njit(cache=True)

@@ -33,12 +33,9 @@ from __future__ import annotations
 import torch
 
 from marl_nav.core import action_deltas
-from marl_nav.core.constants import FORECAST_CELLS, MOVES
+from marl_nav.core.constants import FORECAST_CELLS, FORECAST_OFFSETS
 
 N_SYMMETRIES = 8
-_DIRECTIONS = {
-    cell: MOVES["wait" if cell == "here" else cell] for cell in FORECAST_CELLS
-}  # the forecast cells' offsets
 
 
 def move(g: int, dx, dy):
@@ -88,7 +85,7 @@ class Symmetries:
             for h in (1, 2):
                 cols = [f"forecast{h}_{cell}" for cell in FORECAST_CELLS]
                 if all(c in names for c in cols):
-                    images = _permutation([_DIRECTIONS[c] for c in FORECAST_CELLS], g)
+                    images = _permutation(list(FORECAST_OFFSETS), g)
                     for i, j in enumerate(images):  # the forecast of cell i becomes that of cell j
                         perm[names.index(cols[j])] = names.index(cols[i])
             order.append(perm)

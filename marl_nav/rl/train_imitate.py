@@ -263,9 +263,9 @@ def train_dagger(cfg: TrainConfig, out: str | Path, resume: bool = False, progre
     out = F.start_run(cfg, out, resume, "DAgger")
 
     # --- the parts -------------------------------------------------------------------------
-    scenario = F.make_scenario(cfg)
-    expert = make_expert(cfg)
-    for each in mix_scenarios(cfg):  # refuses a scenario early
+    scenarios = mix_scenarios(cfg)  # the training scenario first
+    scenario, expert = scenarios[0], make_expert(cfg)
+    for each in scenarios:  # refuses a scenario early
         expert.reset(each, each.initial_state([int(round_seeds(cfg, 0)[0])]), 0)
     refuse_unscored(cfg, expert)
     net = make_actor(cfg, scenario).eval()
