@@ -12,10 +12,19 @@ Three measurements (docs/results.md, "What does not close the steps gap"):
   look-ahead changed the actor's choice, and the histogram of steps beyond the oracle's.
 - `sample`: the `imitate` planner's ensemble under its look-ahead, playing its argmax or a sample
   of its action probabilities at `--temperatures`, on maps A-D (1000 test seeds).
+- `escape`: the ensemble under a softened look-ahead: a next cell counts as unsafe for the escape
+  only where the seen walkers' random-walk occupancy there (`walker_density`) exceeds each of
+  `--thresholds` (0: the shipped look-ahead, decision for decision; above 1: the one-step shield).
+- `symmetric`: the ensemble's log-probabilities averaged over the grid's 8 symmetries of each
+  observation (`marl_nav.rl.symmetry`), under the look-ahead and under the one-step shield.
+
+`--maps` names the maps of `sample`, `escape` and `symmetric` (shipped names or .toml paths).
 
     python scripts/imitation_gap.py agreement policies/checkpoints/imitate
     python scripts/imitation_gap.py paths policies/checkpoints/imitate --scenario C --episodes 150
     python scripts/imitation_gap.py sample policies/checkpoints/imitate --temperatures 0 0.5 1
+    python scripts/imitation_gap.py escape policies/checkpoints/imitate --thresholds 0 0.1 0.2 2 --maps C D
+    python scripts/imitation_gap.py symmetric policies/checkpoints/imitate --maps C D
 """
 
 from __future__ import annotations
@@ -33,10 +42,11 @@ from marl_nav.evaluation.seeds import eval_seeds
 from marl_nav.policies import obstacle_policy
 from marl_nav.policies.ppo import load_actor
 from marl_nav.policies.registry import make_planner
-from marl_nav.policies.shield import mask_logits
+from marl_nav.policies.shield import BLOCKED, ESCAPE, STATIC, WALKERS, _cells, feature_speed, mask_logits
 from marl_nav.rl import factories as F
 from marl_nav.rl import train_imitate as T
 from marl_nav.rl.config import TrainConfig
+from marl_nav.rl.symmetry import N_SYMMETRIES, Symmetries
 from marl_nav.scenario import load_scenario
 from marl_nav.threads import single_threaded_torch
 
@@ -114,7 +124,18 @@ def paths(run: Path, name: str, episodes: int) -> None:
         )
 
 
-def sample(run: Path, temperatures: list[float]) -> None:
+def play_maps(planner, act_batch, maps: list[str]) -> str:
+    """`planner` playing `act_batch` instead of its own on each map, 1000 test seeds: success and steps."""
+    planner.act_batch = act_batch
+    cells = []
+    for name in maps:
+        ep = run_batched_episodes(load_scenario(name, **planner.scenario_overrides), planner, eval_seeds(1000))
+        ok = ep.outcome == core.Outcome.SUCCESS
+        cells.append(f"{name} {100 * ok.mean():.1f} % in {ep.steps[ok].mean():.2f} steps")
+    return "; ".join(cells)
+
+
+def sample(run: Path, temperatures: list[float], maps: list[str]) -> None:
     planner = make_planner("imitate", checkpoint=str(run))
     net = planner.net
     for temperature in temperatures:
@@ -129,30 +150,114 @@ def sample(run: Path, temperatures: list[float]) -> None:
                 probs = (logits / temperature).softmax(-1)
                 return torch.multinomial(probs, 1, generator=generator)[:, 0].numpy().astype(np.int64)
 
-        planner.act_batch = act_batch
-        cells = []
-        for name in "ABCD":
-            ep = run_batched_episodes(load_scenario(name, **planner.scenario_overrides), planner, eval_seeds(1000))
-            ok = ep.outcome == core.Outcome.SUCCESS
-            cells.append(f"{name} {100 * ok.mean():.1f} % in {ep.steps[ok].mean():.2f} steps")
-        print(f"temperature {temperature:g}: " + "; ".join(cells))
+        print(f"temperature {temperature:g}: " + play_maps(planner, act_batch, maps), flush=True)
+
+
+def walker_density(window: np.ndarray, submoves: int) -> list[np.ndarray]:
+    """(submoves + 1) arrays (B, S, S): the expected number of seen walkers on each window cell after
+    0..submoves random-walk sub-moves (each uniform over right, left, up, down; a move into a static
+    cell or out of the window stays; walkers do not block each other)."""
+    free = window[:, STATIC] < 0.5
+    density = (window[:, WALKERS] > 0.5).astype(np.float64)
+    out = [density]
+    # (source slice, target slice) of the window for each move along x (axis 1) or y (axis 2)
+    moves = [
+        ((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+        ((slice(None), slice(1, None)), (slice(None), slice(None, -1))),
+        ((slice(None), slice(None), slice(None, -1)), (slice(None), slice(None), slice(1, None))),
+        ((slice(None), slice(None), slice(1, None)), (slice(None), slice(None), slice(None, -1))),
+    ]
+    for _ in range(submoves):
+        new = np.zeros_like(density)
+        for src, dst in moves:
+            can = np.zeros_like(free)
+            can[src] = free[dst]  # the cell this move leads to is free
+            quarter = density / 4
+            new += np.where(can, 0.0, quarter)  # blocked: stays
+            new[dst] += np.where(can, quarter, 0.0)[src]
+        density = new
+        out.append(density)
+    return out
+
+
+def soft_escape_risk(net, window: torch.Tensor, features: torch.Tensor, threshold: float) -> torch.Tensor:
+    """The look-ahead's combined risk (`marl_nav.policies.shield`, depth 2) with its escape graded by
+    density: a next cell counts as unsafe where the walkers' density after 2k sub-moves (or 2k - 1,
+    for the parity of a random walk) exceeds `threshold`, instead of wherever a walker can reach it."""
+    w = window.numpy()
+    b, side = w.shape[0], w.shape[-1]
+    one_step = net.risk(window, features, depth=1).numpy()
+    k = np.broadcast_to(np.asarray(feature_speed(features, net.layout["features"])), (b,)).astype(np.int64)
+    _, after, _ = _cells(side, core.action_deltas(net.layout["actions"]))
+    density = np.stack(walker_density(w, 2 * int(k.max())), 1).reshape(b, -1, side * side)
+    rows = np.arange(b)
+    late = np.maximum(density[rows, 2 * k], density[rows, 2 * k - 1])[:, after.reshape(-1)]
+    static = (w[:, STATIC] > 0.5).reshape(b, -1)[:, after.reshape(-1)]
+    level = np.where(static, BLOCKED, (late > threshold).astype(np.int64)).reshape(b, *after.shape)
+    return torch.from_numpy(one_step * ESCAPE + level.min(-1))
+
+
+def escape(run: Path, thresholds: list[float], maps: list[str]) -> None:
+    planner = make_planner("imitate", checkpoint=str(run))
+    net = planner.net
+    for threshold in thresholds:
+        same = [0, 0]  # decisions equal to the shipped look-ahead's, decisions
+
+        def act_batch(obs, threshold=threshold, same=same):
+            with torch.no_grad():
+                w, f = net.split(torch.from_numpy(np.asarray(obs, dtype=np.float32)))
+                logits = net(w, f)
+                action = mask_logits(logits, soft_escape_risk(net, w, f, threshold)).argmax(-1)
+                same[0] += int((action == mask_logits(logits, net.risk(w, f, depth=2)).argmax(-1)).sum())
+                same[1] += len(action)
+            return action.numpy().astype(np.int64)
+
+        cells = play_maps(planner, act_batch, maps)
+        print(f"threshold {threshold:g}: {cells}; as the look-ahead on {same[0]} of {same[1]} decisions", flush=True)
+
+
+def symmetric(run: Path, maps: list[str]) -> None:
+    planner = make_planner("imitate", checkpoint=str(run))
+    net = planner.net
+    sym = Symmetries(net.layout, grid=load_scenario(maps[0]).width)
+    for depth in (2, 1):
+
+        def act_batch(obs, depth=depth):
+            with torch.no_grad():
+                o = torch.from_numpy(np.asarray(obs, dtype=np.float32))
+                total = torch.zeros(len(o), net.layout["actions"])
+                for g in range(N_SYMMETRIES):  # original action a is the mapped state's action actions[g, a]
+                    mapped, _ = sym.apply(o, torch.zeros(len(o), dtype=torch.long), torch.full((len(o),), g))
+                    total += net(*net.split(mapped)).clamp(min=-1e4).log_softmax(-1)[:, sym.actions[g]]
+                w, f = net.split(o)
+                return mask_logits(total, net.risk(w, f, depth=depth)).argmax(-1).numpy().astype(np.int64)
+
+        print(
+            f"8 symmetries, {'look-ahead' if depth == 2 else 'one-step shield'}: " + play_maps(planner, act_batch, maps)
+        )
 
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("what", choices=["agreement", "paths", "sample"])
+    p.add_argument("what", choices=["agreement", "paths", "sample", "escape", "symmetric"])
     p.add_argument("run", type=Path, help="a DAgger run directory (model-rR.pt, config.json)")
     p.add_argument("--episodes", type=int, default=60)
     p.add_argument("--round", type=int, default=9, help="agreement: the round whose seeds are played")
     p.add_argument("--scenario", default="C", help="paths: the map")
     p.add_argument("--temperatures", type=float, nargs="+", default=[0.0, 0.5, 1.0])
+    p.add_argument("--thresholds", type=float, nargs="+", default=[0.0, 0.1, 0.2, 2.0], help="escape: densities")
+    p.add_argument("--maps", nargs="+", default=list("ABCD"), help="sample, escape, symmetric: the maps")
     args = p.parse_args(argv)
     if args.what == "agreement":
         agreement(args.run, args.episodes, args.round)
     elif args.what == "paths":
         paths(args.run, args.scenario, args.episodes)
+    elif args.what == "sample":
+        sample(args.run, args.temperatures, args.maps)
+    elif args.what == "escape":
+        escape(args.run, args.thresholds, args.maps)
     else:
-        sample(args.run, args.temperatures)
+        symmetric(args.run, args.maps)
 
 
 if __name__ == "__main__":
