@@ -15,6 +15,10 @@ Three measurements (docs/results.md, "What does not close the steps gap"):
 - `escape`: the ensemble under a softened look-ahead: a next cell counts as unsafe for the escape
   only where the seen walkers' random-walk occupancy there (`walker_density`) exceeds each of
   `--thresholds` (0: the shipped look-ahead, decision for decision; above 1: the one-step shield).
+- `task`: on the run's own training task at one walker speed (`--speed`), the frozen validation
+  seeds (never the test seeds, and not the rounds' own episodes): the `imitate` planner under the
+  look-ahead and under the one-step shield, the expert and the oracle; success of each, and the mean
+  steps over the episodes all four solve.
 - `symmetric`: the ensemble's log-probabilities averaged over the grid's 8 symmetries of each
   observation (`marl_nav.rl.symmetry`), under the look-ahead and under the one-step shield.
 
@@ -25,6 +29,7 @@ Three measurements (docs/results.md, "What does not close the steps gap"):
     python scripts/imitation_gap.py sample policies/checkpoints/imitate --temperatures 0 0.5 1
     python scripts/imitation_gap.py escape policies/checkpoints/imitate --thresholds 0 0.1 0.2 2 --maps C D
     python scripts/imitation_gap.py symmetric policies/checkpoints/imitate --maps C D
+    python scripts/imitation_gap.py task policies/checkpoints/imitate --episodes 1000 --speed 1
 """
 
 from __future__ import annotations
@@ -37,8 +42,9 @@ import numpy as np
 import torch
 
 from marl_nav import core
+from marl_nav.evaluation import run_episodes
 from marl_nav.evaluation.episodes import run_batched_episodes
-from marl_nav.evaluation.seeds import eval_seeds
+from marl_nav.evaluation.seeds import eval_seeds, validation_seeds
 from marl_nav.policies import obstacle_policy
 from marl_nav.policies.ppo import load_actor
 from marl_nav.policies.registry import make_planner
@@ -237,15 +243,36 @@ def symmetric(run: Path, maps: list[str]) -> None:
         )
 
 
+def task(run: Path, episodes: int, speed: int) -> None:
+    cfg = TrainConfig.from_dict(json.loads((run / "config.json").read_text()))
+    planner = make_planner("imitate", checkpoint=str(run))
+    scenario = F.make_scenario(cfg).with_overrides(speed=speed, **planner.scenario_overrides)
+    players = {
+        "imitate, look-ahead": planner,
+        "imitate, one-step shield": make_planner("imitate", checkpoint=str(run), shield_depth=1),
+        "expert": T.make_expert(cfg),
+        "oracle": make_planner("oracle"),
+    }
+    seeds = validation_seeds(episodes)
+    results = {who: run_episodes(scenario, player, seeds) for who, player in players.items()}
+    solved = np.all([r.outcome == core.Outcome.SUCCESS for r in results.values()], axis=0)
+    print(f"{cfg.scenario} task at {speed}x, {episodes} validation seeds, {int(solved.sum())} solved by all four")
+    for who, r in results.items():
+        print(
+            f"{who}: success {100 * np.mean(r.outcome == core.Outcome.SUCCESS):.1f} %, mean steps {r.steps[solved].mean():.2f}"
+        )
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("what", choices=["agreement", "paths", "sample", "escape", "symmetric"])
+    p.add_argument("what", choices=["agreement", "paths", "sample", "escape", "symmetric", "task"])
     p.add_argument("run", type=Path, help="a DAgger run directory (model-rR.pt, config.json)")
     p.add_argument("--episodes", type=int, default=60)
     p.add_argument("--round", type=int, default=9, help="agreement: the round whose seeds are played")
     p.add_argument("--scenario", default="C", help="paths: the map")
     p.add_argument("--temperatures", type=float, nargs="+", default=[0.0, 0.5, 1.0])
     p.add_argument("--thresholds", type=float, nargs="+", default=[0.0, 0.1, 0.2, 2.0], help="escape: densities")
+    p.add_argument("--speed", type=int, default=1, help="task: the walkers' speed k")
     p.add_argument("--maps", nargs="+", default=list("ABCD"), help="sample, escape, symmetric: the maps")
     args = p.parse_args(argv)
     if args.what == "agreement":
@@ -256,8 +283,10 @@ def main(argv=None) -> None:
         sample(args.run, args.temperatures, args.maps)
     elif args.what == "escape":
         escape(args.run, args.thresholds, args.maps)
-    else:
+    elif args.what == "symmetric":
         symmetric(args.run, args.maps)
+    else:
+        task(args.run, args.episodes, args.speed)
 
 
 if __name__ == "__main__":
