@@ -39,6 +39,7 @@ random_start_goal = false        # true: start and goal drawn per episode (the m
 min_start_goal_distance = 14     # with random_start_goal: their least Manhattan distance
 maze_share = 0.0         # share of episodes whose layout is a depth-first maze instead (0..1)
 maze_openings = 3        # walls a maze episode opens beyond the maze's spanning tree
+rows_share = 0.0         # share of episodes whose layout is wall rows with gaps instead (0..1, with maze_share <= 1)
 ```
 
 Every per-episode draw (start and goal, walker count, speed, maze or not) is a pure function of the episode
@@ -109,6 +110,7 @@ class Generator:
     min_start_goal_distance: int = 14  # with random_start_goal: their least Manhattan distance
     maze_share: float = 0.0  # share of episodes (a salted draw) whose layout is a maze (`maze_walls`)
     maze_openings: int = 3  # walls a maze episode removes beyond its spanning tree
+    rows_share: float = 0.0  # share of episodes (the same salted draw, after the mazes) of wall rows (`row_walls`)
 
 
 @dataclass(frozen=True)
@@ -288,14 +290,21 @@ class Scenario:
         c = gen.clearance
         for x, y in (start, goal):
             keep[max(0, x - c) : x + c + 1, max(0, y - c) : y + c + 1] = True
-        # Whether this episode is a maze: a salted stream of its own, so the others keep their layouts.
-        maze = gen.maze_share > 0 and task_uniform(np.array([key], dtype=np.uint64), MAZE_SALT)[0] < gen.maze_share
+        # Whether this episode is a maze (u < maze_share) or wall rows (the next rows_share of u): a salted
+        # stream of its own, so the others keep their layouts.
+        u = task_uniform(np.array([key], dtype=np.uint64), MAZE_SALT)[0] if gen.maze_share or gen.rows_share else 1.0
+        maze = u < gen.maze_share
+        rows = not maze and u < gen.maze_share + gen.rows_share
         # Rejection sampling: a layout whose goal is unreachable around the walls, or with too few
         # free cells for the obstacles, is drawn again. Bounded, so a density that (almost) never
         # leaves a path fails with a message instead of looping forever.
         for _ in range(GENERATOR_ATTEMPTS):
             if maze:
                 walls = self.walls | (maze_walls(self.walls.shape, rng, gen.maze_openings) & ~keep)
+            elif rows:  # wall rows with gaps, and random walls at half the drawn density
+                lines = row_walls(self.walls.shape, rng)
+                density = rng.uniform(*gen.wall_density) / 2
+                walls = self.walls | ((lines | (rng.random(self.walls.shape) < density)) & ~keep)
             else:
                 density = rng.uniform(*gen.wall_density)
                 walls = self.walls | ((rng.random(self.walls.shape) < density) & ~keep)
@@ -373,6 +382,42 @@ def maze_walls(shape: tuple[int, int], rng: np.random.Generator, openings: int) 
     pick = rng.choice(len(x), size=min(int(openings), len(x)), replace=False)
     walls[x[pick], y[pick]] = False
     return walls
+
+
+ROW_ATTEMPTS = 100  # draws of the lines' positions before taking fewer lines
+
+
+def row_walls(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+    """(W, H) bool walls of 2 or 3 full lines across the grid, each with 1-3 gaps of 1 or 2 cells.
+
+    A fair coin picks rows (fixed y, along x) or columns (fixed x, along y); the lines lie off the
+    two outermost lines on each side and at least 3 apart (2 free lines between two walls), drawn
+    again up to `ROW_ATTEMPTS` times, then one line fewer; each gap starts uniformly along its
+    line, so it may reach the grid's edge (map C's right gap), and gaps may overlap. A pure
+    function of `rng`."""
+    width, height = shape
+    columns = bool(rng.random() < 0.5)
+    across, along = (width, height) if columns else (height, width)  # lines are indexed across
+    count = int(rng.integers(2, 4))
+    positions = np.arange(2, across - 2)
+    lines = positions[:0]
+    while count > 0 and len(positions) >= count:
+        for _ in range(ROW_ATTEMPTS):
+            drawn = np.sort(rng.choice(positions, size=count, replace=False))
+            if (np.diff(drawn) >= 3).all():
+                lines = drawn
+                break
+        if len(lines):
+            break
+        count -= 1
+    walls = np.zeros((across, along), dtype=bool)
+    for line in lines:
+        walls[line] = True
+        for _ in range(int(rng.integers(1, 4))):
+            size = int(rng.integers(1, 3))
+            start = int(rng.integers(0, along - size + 1))
+            walls[line, start : start + size] = False
+    return walls if columns else walls.T
 
 
 def start_goal_candidates(walls: np.ndarray, distance: int) -> tuple[np.ndarray, np.ndarray]:
@@ -465,7 +510,14 @@ WORLD_FIELDS = (
     "map_noise",
 )
 # The randomized-task fields of the [generator] table an override may set (by their own names).
-GENERATOR_OVERRIDES = ("n_obstacles", "random_start_goal", "min_start_goal_distance", "maze_share", "maze_openings")
+GENERATOR_OVERRIDES = (
+    "n_obstacles",
+    "random_start_goal",
+    "min_start_goal_distance",
+    "maze_share",
+    "maze_openings",
+    "rows_share",
+)
 # What `Scenario.with_overrides` (and so every env's **overrides) may replace.
 OVERRIDES = frozenset({"speed", "speed_weights", "obstacle_policy", "rewards", *WORLD_FIELDS, *GENERATOR_OVERRIDES})
 _TABLES = {"obstacles", "rewards", "generator"}
@@ -478,6 +530,7 @@ _GENERATOR = {
     "min_start_goal_distance": int,
     "maze_share": (float, int),
     "maze_openings": int,
+    "rows_share": (float, int),
 }
 
 
@@ -666,6 +719,7 @@ def _generator(source: str, table: dict) -> Generator:
         min_start_goal_distance=table.get("min_start_goal_distance", 14),
         maze_share=table.get("maze_share", 0.0),
         maze_openings=table.get("maze_openings", 3),
+        rows_share=table.get("rows_share", 0.0),
     )
 
 
@@ -909,6 +963,11 @@ def _check_values(s: Scenario, where: str | None = None) -> None:
             raise ScenarioError(f"{src}: field 'generator.clearance': must be in 0..{side}, got {g.clearance!r}")
         if not _is_probability(g.maze_share):
             raise ScenarioError(f"{src}: field 'generator.maze_share': must be a share in [0, 1], got {g.maze_share!r}")
+        if not _is_probability(g.rows_share) or (_is_probability(g.maze_share) and g.maze_share + g.rows_share > 1):
+            raise ScenarioError(
+                f"{src}: field 'generator.rows_share': must be a share in [0, 1] with maze_share + rows_share <= 1,"
+                f" got {g.rows_share!r} (maze_share {g.maze_share!r})"
+            )
         if not (_is_int(g.maze_openings) and g.maze_openings >= 0):
             raise ScenarioError(
                 f"{src}: field 'generator.maze_openings': must be an integer >= 0, got {g.maze_openings!r}"

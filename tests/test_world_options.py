@@ -171,9 +171,9 @@ def test_the_randomized_task_flags(capsys):
     from marl_nav.commands.world import world_overrides
 
     flags = ["--speed-range", "1", "6", "--n-obstacles", "2", "8", "--random-start-goal"]
-    flags += ["--min-start-goal-distance", "16", "--maze-share", "0.5", "--maze-openings", "2"]
+    flags += ["--min-start-goal-distance", "16", "--maze-share", "0.5", "--maze-openings", "2", "--rows-share", "0.25"]
     expected = dict(speed=[1, 6], n_obstacles=[2, 8], random_start_goal=True, min_start_goal_distance=16)
-    expected.update(maze_share=0.5, maze_openings=2)
+    expected.update(maze_share=0.5, maze_openings=2, rows_share=0.25)
     for argv in (["simulate"], ["compare"], ["stress"], ["reproduce"], ["render"], ["scenarios", "show", "train"]):
         assert world_overrides(parser.parse_args([*argv, *flags])) == expected, argv
     assert world_overrides(parser.parse_args(["simulate", "--n-obstacles", "3"])) == {"n_obstacles": 3}
@@ -184,7 +184,7 @@ def test_the_randomized_task_flags(capsys):
     out = capsys.readouterr().out
     assert "start and goal drawn per episode, at least 16 apart" in out
     assert "dynamic      2-8 obstacles, policy random_walk, speed k = 1-6 (ranges drawn per episode)" in out
-    assert "mazes in 50% of episodes (2 openings)" in out
+    assert "mazes in 50% of episodes (2 openings), wall rows in 25% of episodes" in out
     layout = out.split("moves):\n")[1].split("\n\n")[0]
     assert layout.count("S") == layout.count("G") == 1 and 2 <= layout.count("o") <= 8
 

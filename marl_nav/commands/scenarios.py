@@ -137,6 +137,7 @@ def describe(s: Scenario) -> str:
             f"generator    wall_density {g.wall_density[0]:g}..{g.wall_density[1]:g}, "
             f"n_obstacles {summary(s)['dynamic']}, clearance {g.clearance} (new layout per episode seed)"
             + (f", mazes in {g.maze_share:.0%} of episodes ({g.maze_openings} openings)" if g.maze_share else "")
+            + (f", wall rows in {g.rows_share:.0%} of episodes" if g.rows_share else "")
         )
     return "\n".join(lines)
 

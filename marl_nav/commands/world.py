@@ -137,6 +137,14 @@ def add_world_arguments(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="with --maze-share: walls a maze knocks down beyond its spanning tree (default 3)",
     )
+    t.add_argument(
+        "--rows-share",
+        type=float,
+        default=None,
+        metavar="P",
+        help="a [generator] scenario draws 2-3 wall rows with 1-3 gaps each instead of random walls in this share"
+        " of episodes (the share after --maze-share's)",
+    )
 
 
 def world_overrides(args) -> dict:
@@ -153,7 +161,7 @@ def world_overrides(args) -> dict:
         if len(count) not in (1, 2):
             raise SystemExit(f"--n-obstacles: give N or LO HI, got {' '.join(map(str, count))}")
         out["n_obstacles"] = count[0] if len(count) == 1 else list(count)
-    for name in ("random_start_goal", "min_start_goal_distance", "maze_share", "maze_openings"):
+    for name in ("random_start_goal", "min_start_goal_distance", "maze_share", "maze_openings", "rows_share"):
         value = getattr(args, name, None)
         if value is not None and value is not False:
             out[name] = value

@@ -22,6 +22,7 @@ from marl_nav.scenario import (
     maze_walls,
     parse_scenario,
     reachable,
+    row_walls,
 )
 from tests.core.helpers import world
 
@@ -424,3 +425,67 @@ def test_absent_walkers_in_the_evaluation_and_the_pictures():
     assert tuple(image[(14 - y) * 24 + 12, x * 24 + 12]) == COLORS["robot"]
     red = np.all(image == np.array(COLORS["obstacle"], dtype=np.uint8), -1)
     assert red.sum() // (23 * 23) == present(state)[0]  # absent walkers are not drawn
+
+
+def lines_of(walls: np.ndarray, share: float) -> tuple[bool, np.ndarray]:
+    """(columns?, the indices of the lines across which the walls lie) of a wall-rows layout: the
+    axis whose lines hold the walls in fewer lines, and those of its lines at least `share` walled."""
+    by_column, by_row = walls.sum(1), walls.sum(0)  # walls per x (a column), per y (a row)
+    columns = (by_column > 0).sum() < (by_row > 0).sum()
+    counts = by_column if columns else by_row
+    return bool(columns), np.flatnonzero(
+        counts > 0 if share == 0 else counts >= share * walls.shape[1 if columns else 0]
+    )
+
+
+@pytest.mark.parametrize("shape", [(15, 15), (12, 10)])
+def test_wall_rows_are_2_or_3_lines_with_1_to_3_short_gaps(shape):
+    orientations = set()
+    for seed in range(200):
+        walls = row_walls(shape, np.random.default_rng(seed))
+        columns, lines = lines_of(walls, 0)
+        orientations.add(columns)
+        across, along = shape if columns else shape[::-1]
+        cells = walls if columns else walls.T  # [line, position along it]
+        assert 2 <= len(lines) <= 3 and not cells[np.setdiff1d(np.arange(across), lines)].any()  # walls only on lines
+        assert lines.min() >= 2 and lines.max() <= across - 3 and (np.diff(lines) >= 3).all()
+        for line in lines:
+            free = np.flatnonzero(~cells[line])
+            runs = 1 + int((np.diff(free) > 1).sum())
+            assert 1 <= len(free) <= 6 and runs <= 3  # 1-3 gaps of 1-2 cells, overlapping or not
+        assert (row_walls(shape, np.random.default_rng(seed)) == walls).all()  # a function of the rng
+    assert orientations == {True, False}
+
+
+def test_row_episodes_are_the_share_after_the_mazes_and_the_others_keep_their_layouts():
+    seeds = list(range(400))
+    mazes = marl_nav.load_scenario("train", **RANDOM, maze_share=0.25)
+    rows = mazes.with_overrides(rows_share=0.25)
+    assert rows.generator.rows_share == 0.25
+    a, b = mazes.initial_state(seeds), rows.initial_state(seeds)
+    u = np.array([uniform(seed, MAZE_SALT) for seed in seeds])
+    drawn = (u >= 0.25) & (u < 0.5)
+    assert 0.2 < drawn.mean() < 0.3
+    for i in range(len(seeds)):
+        if drawn[i]:  # wall lines away from start and goal, reachable
+            _, lines = lines_of(b.walls[i], 1 / 3)  # a line keeps >= 5 of its 15 cells past its gaps and the clearance
+            assert len(lines) >= 2 and reachable(b.walls[i], tuple(b.robot[i]), tuple(b.goal[i]))
+            assert not is_maze(b, i)
+        else:  # the mazes and the random walls of the other episodes are the same, number for number
+            assert (a.walls[i] == b.walls[i]).all() and (a.obstacles[i] == b.obstacles[i]).all()
+        assert (a.robot[i] == b.robot[i]).all() and (a.goal[i] == b.goal[i]).all() and a.speed[i] == b.speed[i]
+    every = marl_nav.load_scenario("train", rows_share=1.0).initial_state(seeds[:50])
+    assert all(len(lines_of(w, 1 / 3)[1]) >= 2 for w in every.walls)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [{"rows_share": 1.5}, {"rows_share": -0.1}, {"rows_share": True}, {"maze_share": 0.5, "rows_share": 0.6}],
+)
+def test_a_rows_share_out_of_range_is_refused_in_one_line(overrides):
+    with pytest.raises(
+        ScenarioError,
+        match=r"field 'generator.rows_share': must be a share in \[0, 1\] with maze_share \+ rows_share <= 1",
+    ) as err:
+        marl_nav.load_scenario("train", **overrides)
+    assert "\n" not in str(err.value)
