@@ -39,10 +39,10 @@ random_start_goal = false        # true: start and goal drawn per episode (the m
 min_start_goal_distance = 14     # with random_start_goal: their least Manhattan distance
 maze_share = 0.0         # share of episodes whose layout is a depth-first maze instead (0..1)
 maze_openings = 3        # walls a maze episode opens beyond the maze's spanning tree
-rows_share = 0.0         # share of episodes whose layout is wall rows with gaps instead (0..1, with maze_share <= 1)
+rows_share = 0.0         # share of episodes whose layout is wall rows with gaps instead (0..1, maze_share + rows_share <= 1)
 ```
 
-Every per-episode draw (start and goal, walker count, speed, maze or not) is a pure function of the episode
+Every per-episode draw (start and goal, walker count, speed, maze, wall rows or neither) is a pure function of the episode
 seed, each from a stream of its own (docs/scenarios.md, "Randomized tasks").
 
 Map symbols: `.` free, `#` static obstacle, `S` start, `G` goal, `o` a dynamic obstacle's start.
@@ -963,7 +963,7 @@ def _check_values(s: Scenario, where: str | None = None) -> None:
             raise ScenarioError(f"{src}: field 'generator.clearance': must be in 0..{side}, got {g.clearance!r}")
         if not _is_probability(g.maze_share):
             raise ScenarioError(f"{src}: field 'generator.maze_share': must be a share in [0, 1], got {g.maze_share!r}")
-        if not _is_probability(g.rows_share) or (_is_probability(g.maze_share) and g.maze_share + g.rows_share > 1):
+        if not _is_probability(g.rows_share) or g.maze_share + g.rows_share > 1:  # maze_share: checked above
             raise ScenarioError(
                 f"{src}: field 'generator.rows_share': must be a share in [0, 1] with maze_share + rows_share <= 1,"
                 f" got {g.rows_share!r} (maze_share {g.maze_share!r})"

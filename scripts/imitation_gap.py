@@ -173,12 +173,15 @@ def walker_density(window: np.ndarray, submoves: int) -> list[np.ndarray]:
         ((slice(None), slice(None), slice(None, -1)), (slice(None), slice(None), slice(1, None))),
         ((slice(None), slice(None), slice(1, None)), (slice(None), slice(None), slice(None, -1))),
     ]
+    cans = []  # per move: where it leads to a free cell (the same at every sub-move)
+    for src, dst in moves:
+        can = np.zeros_like(free)
+        can[src] = free[dst]
+        cans.append(can)
     for _ in range(submoves):
         new = np.zeros_like(density)
-        for src, dst in moves:
-            can = np.zeros_like(free)
-            can[src] = free[dst]  # the cell this move leads to is free
-            quarter = density / 4
+        quarter = density / 4
+        for (src, dst), can in zip(moves, cans, strict=True):
             new += np.where(can, 0.0, quarter)  # blocked: stays
             new[dst] += np.where(can, quarter, 0.0)[src]
         density = new
