@@ -40,6 +40,7 @@ OPTIONS = [
     ("B", {"speed": [2, 4], "collision": "end"}),
     ("train", {"speed": [1, 6], "speed_weights": [5, 1, 1, 1, 1, 1], "observation": "local", "observe_speed": True}),
     ("train", {"maze_share": 0.5, "random_start_goal": True, "observation": "local", "observe_goal_field": True}),
+    ("train", {"maze_share": 0.25, "rows_share": 0.5, "random_start_goal": True, "observation": "local"}),
     ("B", {"observation": "local", "observe_forecast": True, "speed": [1, 6], "actions": 5}),
 ]
 IDS = [f"{s}-" + "-".join(f"{k}={v}" for k, v in o.items()) for s, o in OPTIONS]
